@@ -1,0 +1,265 @@
+"""Classical finite-control-set MPC of the load current of a two-level VSI.
+
+The standard predictive current control of paper 002 (``002_a361097ac66de790.txt``,
+section III, Fig. 2): at each sample enumerate the 8 gate states of Table I, predict the
+load current with the discretised load model, and keep the state minimising the cost.
+Algorithm only: knows nothing of the plant object or FMI; time comes in as an argument.
+
+Equations
+---------
+In alpha-beta, amplitude-invariant Clarke (:mod:`plants.frames`). Load model, eq. 8: ``v = R i + L di/dt``. Forward Euler (eq. 10) gives the prediction,
+eq. 11::
+
+    i^p(k+1) = (1 - R Ts/L) i(k) + (Ts/L) v(k)
+
+with ``v(k)`` one of the 8 vectors of Table I (:func:`plants.switching.two_level_voltage_vectors`).
+Cost, eq. 9 (L1 norm of the alpha-beta error)::
+
+    g = |i*_alpha(k+1) - i^p_alpha(k+1)| + |i*_beta(k+1) - i^p_beta(k+1)|
+
+with the reference ``i*(k+1)`` evaluated at ``t_k + Ts``.
+
+Timing
+------
+``two_step=False`` (paper 002, and papers/README decision for 002): no computation delay.
+The state chosen from ``i(t_k)`` acts on ``[t_k, t_k + Ts)``; the 8 candidates are scored
+at ``k+1``.
+
+``two_step=True`` (delay compensation, our option for a real controller with a one-sample
+computation delay): the state chosen at ``t_k`` acts on ``[t_{k+1}, t_{k+2})``. First
+``i(k+1)`` is predicted with eq. 11 and the state being applied now (the previous
+output), then each candidate predicts ``i(k+2)`` from ``i(k+1)``, scored against
+``i*(t_k + 2 Ts)``.
+
+Ties (our choice; the paper is silent)
+--------------------------------------
+V0 and V7 always give equal costs. Among the states whose cost is within
+``1e-12 (1 + g_min)`` of the minimum ``g_min``, the one with the fewest leg commutations
+from the previous output (the state in effect just before the new one is applied, in both
+modes) wins, then the lowest Table I index. This keeps the zero vector from costing an
+extra commutation and makes runs deterministic.
+
+Parameters
+----------
+======== ==== ======= ====================================================================
+name     unit default source
+======== ==== ======= ====================================================================
+Ts       s    100e-6  002, Tables II-III (100, 300, 500, 700 us)
+R        ohm  10      002, section IV.A (the controller's model; may differ from the plant)
+L        H    10e-3   002, section IV.A (idem)
+Vdc      V    520     our choice, papers/README (002): see :mod:`plants.vsi_rl`
+I_ref    A    10      our choice, papers/README (002): peak of the phase-current reference
+f_ref    Hz   50      our choice, papers/README (002)
+two_step -    False   002 has no computation delay; True for one-sample delay compensation
+======== ==== ======= ====================================================================
+
+Model parameters are plain attributes; the Euler coefficients and the 8 scaled voltage
+vectors are precomputed by :meth:`FcsMpc.validate`, which whoever changes ``Ts``, ``R``,
+``L`` or ``Vdc`` (the FMU, between steps) must call. ``I_ref`` and ``f_ref`` forward to the
+:class:`controllers.references.SineRef3` reference and need no ``validate``.
+"""
+from __future__ import annotations
+
+import math
+
+from controllers.references import SineRef3
+from plants.params import check_range
+from plants.switching import TWO_LEVEL_STATES, commutations, two_level_voltage_vectors
+
+_SQRT3 = math.sqrt(3.0)
+
+#: Relative tie tolerance on the cost (our choice): ``g <= g_min + TIE_REL (1 + g_min)``.
+TIE_REL = 1e-12
+
+# For each previous state, the candidates ordered by (commutations from it, Table I
+# index): the first one within the tie tolerance of the minimum is the choice.
+_TIE_ORDER = tuple(
+    tuple(sorted(range(8), key=lambda j, p=p: (
+        commutations(TWO_LEVEL_STATES[p], TWO_LEVEL_STATES[j]), j)))
+    for p in range(8)
+)
+_INDEX = {s: j for j, s in enumerate(TWO_LEVEL_STATES)}
+
+
+class FcsMpc:
+    """Classical FCS-MPC of paper 002 (eq. 9-11), optionally with two-step prediction.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample time, s (> 0).
+    R, L : float
+        Load model resistance (ohm, >= 0) and inductance (H, > 0) used for prediction.
+    Vdc : float
+        DC-link voltage assumed by the model, V (> 0).
+    I_ref, f_ref : float
+        Peak (A, >= 0) and frequency (Hz, >= 0) of the balanced sinusoidal reference.
+    two_step : bool
+        Compensate a one-sample computation delay (see module docstring).
+
+    Attributes
+    ----------
+    gates : tuple of 3 int
+        Last chosen state (Sa, Sb, Sc); (0, 0, 0) before the first step.
+    index : int
+        Table I index of ``gates``.
+    cost : float
+        Cost g (eq. 9) of the chosen state, A; 0 before the first step (a finite start
+        value, which FMI start attributes need).
+    i_ref : tuple of 3 float
+        Reference (a, b, c) at the instant the chosen state takes effect: ``t_k``, or
+        ``t_k + Ts`` with ``two_step``; aligns with the current of that instant.
+    reference : controllers.references.SineRef3
+        The reference generator.
+    """
+
+    def __init__(self, Ts=100e-6, R=10.0, L=10e-3, Vdc=520.0, I_ref=10.0, f_ref=50.0,
+                 two_step=False):
+        self.Ts = Ts
+        self.R = R
+        self.L = L
+        self.Vdc = Vdc
+        self.two_step = two_step
+        self.reference = SineRef3(check_range("I_ref", I_ref, 0.0, unit="A"),
+                                  check_range("f_ref", f_ref, 0.0, unit="Hz"))
+        self._f_pending = None
+        self.validate()
+        self.reset()
+
+    # -- parameters -------------------------------------------------------------------
+
+    @property
+    def I_ref(self):
+        """Peak of the current reference, A (takes effect immediately)."""
+        return self.reference.amplitude
+
+    @I_ref.setter
+    def I_ref(self, value):
+        self.reference.amplitude = value
+
+    @property
+    def f_ref(self):
+        """Frequency of the current reference, Hz.
+
+        A new value takes effect at the next :meth:`step` (at its ``t_k``), with the
+        reference phase continuous there: the FMU sets parameters between steps, so the
+        next sample instant is the instant of the change.
+        """
+        return self.reference.frequency if self._f_pending is None else self._f_pending
+
+    @f_ref.setter
+    def f_ref(self, value):
+        self._f_pending = value
+
+    def validate(self):
+        """Check the parameters and precompute the prediction coefficients.
+
+        Call after changing ``Ts``, ``R``, ``L`` or ``Vdc``: :meth:`step` uses the cached
+        coefficients ``a = 1 - R Ts/L``, ``b = Ts/L`` and the vectors ``b V_j``.
+
+        Raises
+        ------
+        plants.params.ParameterError
+            Naming the parameter and the accepted range (``Ts > 0``, ``R >= 0``,
+            ``L > 0``, ``Vdc > 0``, ``I_ref >= 0``, ``f_ref >= 0``).
+        """
+        self.Ts = check_range("Ts", self.Ts, 0.0, lo_open=True, unit="s")
+        self.R = check_range("R", self.R, 0.0, unit="ohm")
+        self.L = check_range("L", self.L, 0.0, lo_open=True, unit="H")
+        self.Vdc = check_range("Vdc", self.Vdc, 0.0, lo_open=True, unit="V")
+        self.reference.amplitude = check_range("I_ref", self.I_ref, 0.0, unit="A")
+        if self._f_pending is not None:
+            self._f_pending = check_range("f_ref", self._f_pending, 0.0, unit="Hz")
+        self.two_step = bool(self.two_step)
+        b = self.Ts / self.L
+        self._a = 1.0 - self.R * b
+        self._b = b
+        vectors = two_level_voltage_vectors(self.Vdc)
+        self._bva = tuple(b * va for va, _ in vectors)
+        self._bvb = tuple(b * vb for _, vb in vectors)
+
+    def reset(self, gates=(0, 0, 0)):
+        """Forget the past: ``gates`` is taken as the state being applied now.
+
+        Parameters
+        ----------
+        gates : tuple of 3 int
+            One of :data:`plants.switching.TWO_LEVEL_STATES`; (0, 0, 0) matches a plant
+            starting with its lower switches on.
+        """
+        key = tuple(int(s) for s in gates)
+        if key not in _INDEX:
+            raise ValueError(f"gates {gates!r} is not a two-level state (Sa, Sb, Sc) of 0/1")
+        self.gates = TWO_LEVEL_STATES[_INDEX[key]]
+        self.index = _INDEX[key]
+        self.cost = 0.0
+        self.i_ref = (0.0, 0.0, 0.0)
+
+    # -- algorithm --------------------------------------------------------------------
+
+    def evaluate(self, i_abc, t):
+        """Costs g (eq. 9) of the 8 states of Table I for the measurement at ``t``.
+
+        Does not change the controller's state. With ``two_step`` the first prediction
+        uses the previous output (:attr:`index`).
+
+        Parameters
+        ----------
+        i_abc : sequence of 3 float
+            Measured phase currents at ``t = t_k``, A.
+        t : float
+            Sample instant ``t_k``, s.
+
+        Returns
+        -------
+        list of 8 float
+            Costs in Table I order V0..V7, A.
+        """
+        ia, ib, ic = i_abc
+        i_al = (2.0 * ia - ib - ic) / 3.0
+        i_be = (ib - ic) / _SQRT3
+        a = self._a
+        bva = self._bva
+        bvb = self._bvb
+        Ts = self.Ts
+        if self.two_step:
+            p = self.index
+            i_al, i_be = a * i_al + bva[p], a * i_be + bvb[p]
+            r_al, r_be = self.reference.alpha_beta(t + 2.0 * Ts)
+        else:
+            r_al, r_be = self.reference.alpha_beta(t + Ts)
+        # The reference minus the free response: each cost is then one subtraction per axis.
+        e_al = r_al - a * i_al
+        e_be = r_be - a * i_be
+        return [abs(e_al - bva[j]) + abs(e_be - bvb[j]) for j in range(8)]
+
+    def step(self, i_abc, t):
+        """Choose the gate state for the sample at ``t``.
+
+        Parameters
+        ----------
+        i_abc : sequence of 3 float
+            Measured phase currents at ``t = t_k``, A.
+        t : float
+            Sample instant ``t_k``, s.
+
+        Returns
+        -------
+        tuple of 3 int
+            (Sa, Sb, Sc), also stored in :attr:`gates`.
+        """
+        ref = self.reference
+        if self._f_pending is not None:
+            ref.set_frequency(self._f_pending, t)
+            self._f_pending = None
+        g = self.evaluate(i_abc, t)
+        g_min = min(g)
+        limit = g_min + TIE_REL * (1.0 + g_min)
+        for j in _TIE_ORDER[self.index]:
+            if g[j] <= limit:
+                break
+        self.index = j
+        self.gates = TWO_LEVEL_STATES[j]
+        self.cost = g[j]
+        self.i_ref = ref.abc(t + self.Ts if self.two_step else t)
+        return self.gates

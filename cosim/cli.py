@@ -1,0 +1,214 @@
+"""``cosim``: the command line, a thin layer over the Python API (one function per command).
+
+Exit status: 0 success; 1 a run failed (or ``validate`` found problems); 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from cosim.errors import ConfigError, CosimError
+
+DEFAULT_SCENARIO = "vsi-rl-fcs"
+
+
+def _eprint(*a):
+    print(*a, file=sys.stderr, flush=True)
+
+
+class Progress:
+    """A progress line on a terminal, plain lines (every 10 %) otherwise."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream = label, stream
+        self.tty = stream.isatty()
+        self._last_decile = -1
+        self._shown = False
+
+    def __call__(self, frac: float, elapsed: float):
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f} %  elapsed {elapsed:6.1f} s"
+                              f"  eta {eta:6.1f} s")
+            if frac >= 1:
+                self.stream.write("\n")
+            self.stream.flush()
+        else:
+            decile = int(10 * frac)
+            if decile > self._last_decile and (decile < 10 or self._shown):
+                self._last_decile = decile
+                self._shown = True
+                print(f"{self.label}: {100 * frac:.0f} % after {elapsed:.1f} s (eta {eta:.1f} s)",
+                      file=self.stream, flush=True)
+
+
+# -- commands ----------------------------------------------------------------------------
+def cmd_build(args) -> int:
+    from fmus.builder import BUILTIN, build_all, default_dir
+
+    out = Path(args.out) if args.out else default_dir()
+    names = args.names or list(BUILTIN)
+    for n in names:
+        if n not in BUILTIN:
+            raise ConfigError(f"unknown built-in FMU {n!r}; expected one of {', '.join(BUILTIN)}")
+
+    def report(name, path, built):
+        print(f"{'built' if built else 'up to date'}: {name:10s} {path}")
+
+    build_all(out, names, force=args.force, progress=report)
+    return 0
+
+
+def cmd_list(args) -> int:
+    from cosim.config import list_scenarios
+    from fmus.builder import BUILTIN
+
+    print("scenarios:")
+    for name, desc in list_scenarios().items():
+        mark = " (default)" if name == DEFAULT_SCENARIO else ""
+        print(f"  {name:22s} {desc}{mark}")
+    print("built-in FMUs:")
+    for name, module in BUILTIN.items():
+        print(f"  {name:22s} fmus/{module}.py")
+    return 0
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def print_metrics(metrics: dict, stream=sys.stdout) -> None:
+    rows = [(k, _fmt(v)) for k, v in metrics.items() if k != "window_s"]
+    width = max((len(k) for k, _ in rows), default=10)
+    print(f"{'figure':{width}s}  value", file=stream)
+    print(f"{'-' * width}  {'-' * 12}", file=stream)
+    for k, v in rows:
+        print(f"{k:{width}s}  {v}", file=stream)
+
+
+def cmd_run(args) -> int:
+    from cosim import config, run
+
+    target = args.config or DEFAULT_SCENARIO
+    cfg = config.load(target, args.set)
+    name = cfg.scenario or Path(cfg.file).stem
+    out = Path(args.out) if args.out else Path("runs") / name
+    progress = Progress(name)
+    info = run.run(cfg, out, progress=progress,
+                   on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+    m = info["metrics"]
+    ratio = m["sim_s"] / m["wall_s"] if m.get("wall_s") else float("nan")
+    print(f"{name}: {m['sim_s']:g} s simulated in {m['wall_s']:.2f} s (real-time factor {ratio:.2f})")
+    print_metrics(m)
+    print(f"results: {out / 'results.csv'}  run.json: {out / 'run.json'}"
+          + (f"  plots: {', '.join(info.get('plots', []))}" if info.get("plots") else ""))
+    return 0
+
+
+def _resolve_fmu(arg: str) -> Path:
+    from fmus.builder import BUILTIN, ensure_built
+
+    if arg in BUILTIN and not Path(arg).exists():
+        return ensure_built(arg)[0]
+    p = Path(arg)
+    if not p.is_file():
+        raise ConfigError(f"FMU not found: {arg}")
+    return p
+
+
+def cmd_inspect(args) -> int:
+    from fmpy import read_model_description
+
+    path = _resolve_fmu(args.fmu)
+    try:
+        md = read_model_description(path, validate=False)
+    except Exception as e:
+        raise ConfigError(f"{path}: not a readable FMU: {e}") from None
+    print(f"{md.modelName}  (FMI {md.fmiVersion}, {md.generationTool}, version {md.version})")
+    if md.description:
+        print(md.description)
+    rows = [("name", "causality", "type", "unit", "start", "description")]
+    for v in md.modelVariables:
+        rows.append((v.name, v.causality or "", v.type, v.unit or "", "" if v.start is None else str(v.start),
+                     v.description or ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    for j, r in enumerate(rows):
+        print("  ".join(f"{c:{w}s}" for c, w in zip(r[:5], widths)) + "  " + r[5])
+        if j == 0:
+            print("  ".join("-" * w for w in widths) + "  " + "-" * 11)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from fmpy.validation import validate_fmu
+
+    worst = 0
+    for arg in args.fmus:
+        p = Path(arg)
+        if not p.is_file():
+            _eprint(f"cosim validate: {arg}: no such file")
+            worst = 2
+            continue
+        try:
+            problems = validate_fmu(str(p))
+        except Exception as e:
+            _eprint(f"cosim validate: {arg}: not an FMU ({e})")
+            worst = 2
+            continue
+        if problems:
+            print(f"{arg}: {len(problems)} problem(s)")
+            for pr in problems:
+                print(f"  - {pr}")
+            worst = max(worst, 1)
+        else:
+            print(f"{arg}: no problems")
+    return worst
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="cosim", description="FCS-MPC co-simulation: build FMUs, run experiments.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("build", help="build the built-in FMUs")
+    p.add_argument("names", nargs="*", help="which FMUs (default: all)")
+    p.add_argument("--out", help="output folder (default: the FMU cache cosim run uses)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.set_defaults(func=cmd_build)
+    p = sub.add_parser("list", help="list scenarios and built-in FMUs")
+    p.set_defaults(func=cmd_list)
+    p = sub.add_parser("run", help="run a scenario or a config file")
+    p.add_argument("config", nargs="?", help=f"scenario name or CONFIG.toml (default {DEFAULT_SCENARIO})")
+    p.add_argument("--out", help="results folder (default runs/NAME)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a scenario variable, else instance.variable (a start value)")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("inspect", help="print an FMU's interface table")
+    p.add_argument("fmu", help="an .fmu file or a built-in FMU name")
+    p.set_defaults(func=cmd_inspect)
+    p = sub.add_parser("validate", help="print fmpy's validation problems of FMUs")
+    p.add_argument("fmus", nargs="+", metavar="FMU")
+    p.set_defaults(func=cmd_validate)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as e:
+        _eprint(f"cosim {args.command}: error: {e}")
+        return 2
+    except CosimError as e:
+        _eprint(f"cosim {args.command}: run failed: {e}")
+        return 1
+    except KeyboardInterrupt:
+        _eprint(f"cosim {args.command}: interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

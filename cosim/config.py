@@ -1,0 +1,355 @@
+"""Experiment configs: TOML in, a validated :class:`Config` out, before any FMU is loaded.
+
+A config (one file per experiment; built-in scenarios live in ``cosim/scenarios/``)::
+
+    description = "..."
+    stop_time = 0.1              # s
+    tick = 1e-9                  # s, the master's time quantum (default 1 ns)
+
+    [variables]                  # scenario variables, overridable with --set NAME=VALUE
+    Ts = 100e-6
+
+    [[fmus]]
+    name = "plant"               # instance name (no dots)
+    fmu = "vsi_rl"               # a built-in FMU name or a path (relative to this file)
+    step = "$Ts / 5"             # s; "$name" expressions use [variables]
+    delay = 0                    # samples of computation delay: 0 or 1 (default: 1 for an
+                                 # FMU with a parameter Ts (a controller), else 0)
+    [fmus.start]                 # start values of parameters and inputs
+    R = 10.0
+
+    [[connections]]
+    from = "ctrl.Sa"             # split on the first dot: instance, variable
+    to = "plant.Sa"
+
+    [[events]]
+    at = 0.05                    # s, a whole number of ticks
+    set = "ctrl.I_ref"           # an input (not driven by a connection) or tunable parameter
+    value = 5.0
+
+    [record]
+    step = 20e-6                 # s (default: the finest FMU step)
+    variables = ["plant.ia"]     # default: every output of every FMU
+
+    [metrics]                    # see cosim.figures
+    f1 = 50.0
+    ...
+
+Values may be strings with ``$name`` references and + - * / ( ): ``"$Ts / 5"``. Every error
+is a :class:`ConfigError` naming the file and the key.
+"""
+from __future__ import annotations
+
+import ast
+import copy
+import math
+import operator
+import re
+import tomllib
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+from cosim.errors import ConfigError
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+DEFAULT_TICK = 1e-9
+_KNOWN_TOP = {"description", "stop_time", "tick", "variables", "fmus", "connections", "events",
+              "record", "metrics", "plots"}
+_KNOWN_FMU = {"name", "fmu", "step", "delay", "start"}
+
+
+@dataclass
+class FmuSpec:
+    name: str
+    fmu: str                     # as written
+    step: int                    # ticks
+    start: dict = field(default_factory=dict)
+    delay: int | None = None     # None: decided once the model description is known
+    path: Path | None = None     # resolved FMU file
+    builtin: str | None = None
+
+
+@dataclass
+class Connection:
+    src: tuple[str, str]
+    dst: tuple[str, str]
+    key: str
+
+
+@dataclass
+class Event:
+    at: int                      # ticks
+    target: tuple[str, str]
+    value: object
+    key: str
+
+
+@dataclass
+class Config:
+    file: str
+    raw: dict
+    variables: dict
+    stop: int                    # ticks
+    tick: float
+    fmus: list[FmuSpec]
+    connections: list[Connection]
+    events: list[Event]
+    record_step: int | None
+    record: list[tuple[str, str]] | None
+    metrics: dict
+    scenario: str | None = None
+
+    def fmu(self, name: str) -> FmuSpec:
+        return next(f for f in self.fmus if f.name == name)
+
+    def t(self, ticks: int) -> float:
+        return ticks * self.tick
+
+
+def list_scenarios() -> dict[str, str]:
+    """Built-in scenario name -> description."""
+    out = {}
+    for p in sorted(SCENARIO_DIR.glob("*.toml")):
+        try:
+            out[p.stem] = tomllib.loads(p.read_text()).get("description", "")
+        except tomllib.TOMLDecodeError:
+            out[p.stem] = "(unreadable)"
+    return out
+
+
+def locate(name: str) -> tuple[Path, str | None]:
+    """A config path or a scenario name -> (file, scenario name or None)."""
+    p = Path(name)
+    if p.suffix == ".toml" or p.exists() or "/" in name:
+        if not p.is_file():
+            raise ConfigError(f"config file not found: {name}")
+        return p, None
+    f = SCENARIO_DIR / f"{name}.toml"
+    if not f.is_file():
+        raise ConfigError(f"unknown scenario {name!r}; built-in scenarios: {', '.join(list_scenarios())}")
+    return f, name
+
+
+# -- values ------------------------------------------------------------------------------
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+        ast.Div: operator.truediv, ast.USub: operator.neg, ast.UAdd: operator.pos}
+
+
+def _evaluate(text: str, variables: dict, where: str, file: str):
+    expr = re.sub(r"\$\{?([A-Za-z_]\w*)\}?", r"\1", text)
+
+    def ev(node):
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
+            return node.value
+        if isinstance(node, ast.Name):
+            if node.id not in variables:
+                raise ConfigError(f"unknown variable ${node.id} in {text!r}; [variables] has "
+                                  f"{', '.join(variables) or 'none'}", file, where)
+            return variables[node.id]
+        if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](ev(node.left), ev(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](ev(node.operand))
+        raise ConfigError(f"cannot evaluate {text!r}: only numbers, $variables and + - * / ( )",
+                          file, where)
+
+    try:
+        tree = ast.parse(expr, mode="eval")
+    except SyntaxError:
+        raise ConfigError(f"cannot evaluate {text!r}: not an arithmetic expression", file, where) from None
+    return ev(tree)
+
+
+def _substitute(value, variables: dict, where: str, file: str):
+    if isinstance(value, str) and "$" in value:
+        return _evaluate(value, variables, where, file)
+    if isinstance(value, dict):
+        return {k: _substitute(v, variables, f"{where}.{k}", file) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_substitute(v, variables, f"{where}[{i}]", file) for i, v in enumerate(value)]
+    return value
+
+
+def parse_value(text: str):
+    """A ``--set`` value: a TOML value (number, true/false, "string") or a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def to_ticks(seconds, tick: float, file: str, key: str, positive: bool = True) -> int:
+    """Seconds -> whole ticks, or a ConfigError saying it is not a whole number of ticks."""
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds):
+        raise ConfigError(f"expected a time in seconds, got {seconds!r}", file, key)
+    if positive and seconds <= 0:
+        raise ConfigError(f"expected a time > 0 s, got {seconds!r}", file, key)
+    if seconds < 0:
+        raise ConfigError(f"expected a time >= 0 s, got {seconds!r}", file, key)
+    # exact decimal arithmetic: 100e-6 / 1e-9 is 1e5 ticks even where the floats disagree
+    n = Fraction(repr(float(seconds))) / Fraction(repr(float(tick)))
+    k = round(n)
+    if abs(n - k) > Fraction(1, 10**6):
+        raise ConfigError(f"{seconds!r} s is not a whole number of ticks ({tick:g} s)", file, key)
+    return int(k)
+
+
+def _split(ref, file: str, key: str) -> tuple[str, str]:
+    if not isinstance(ref, str) or "." not in ref or ref.startswith(".") or ref.endswith("."):
+        raise ConfigError(f"expected 'instance.variable', got {ref!r}", file, key)
+    inst, var = ref.split(".", 1)
+    return inst, var
+
+
+# -- loading -----------------------------------------------------------------------------
+def load(name: str, sets: list[str] | None = None) -> Config:
+    """Read and validate a config file or built-in scenario; apply ``--set`` overrides."""
+    path, scenario = locate(name)
+    file = str(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"TOML syntax error: {e}", file) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"cannot read: {e}") from None
+    cfg = from_dict(raw, file, sets or [], base=path.parent)
+    cfg.scenario = scenario
+    return cfg
+
+
+def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
+    raw = copy.deepcopy(raw)
+    unknown = set(raw) - _KNOWN_TOP
+    if unknown:
+        raise ConfigError(f"unknown key; expected one of {', '.join(sorted(_KNOWN_TOP))}", file,
+                          sorted(unknown)[0])
+    variables = dict(raw.get("variables", {}))
+    if not isinstance(variables, dict):
+        raise ConfigError("expected a table of name = value", file, "variables")
+    fmus_raw = raw.get("fmus")
+    if not isinstance(fmus_raw, list) or not fmus_raw:
+        raise ConfigError("expected at least one [[fmus]] table", file, "fmus")
+    names = [f.get("name") for f in fmus_raw if isinstance(f, dict)]
+
+    # --set: a scenario variable first, then instance.variable (a start value)
+    for s in sets:
+        if "=" not in s:
+            raise ConfigError(f"--set expects NAME=VALUE, got {s!r}", file, "--set")
+        k, v = (x.strip() for x in s.split("=", 1))
+        value = parse_value(v)
+        if k in variables:
+            variables[k] = value
+        elif "." in k and k.split(".", 1)[0] in names:
+            inst, var = k.split(".", 1)
+            f = fmus_raw[names.index(inst)]
+            f.setdefault("start", {})[var] = value
+        else:
+            raise ConfigError(f"--set {k}: not a scenario variable ({', '.join(variables) or 'none'}) "
+                              f"nor instance.variable of an instance ({', '.join(map(str, names))})",
+                              file, "--set")
+    for k, v in variables.items():
+        if isinstance(v, str) and "$" in v:
+            variables[k] = _evaluate(v, variables, f"variables.{k}", file)
+    body = {k: v for k, v in raw.items() if k != "variables"}
+    body = _substitute(body, variables, "", file)
+    resolved = dict(body, variables=variables)
+
+    tick = body.get("tick", DEFAULT_TICK)
+    if isinstance(tick, bool) or not isinstance(tick, (int, float)) or tick <= 0:
+        raise ConfigError(f"expected a tick > 0 s, got {tick!r}", file, "tick")
+    if "stop_time" not in body:
+        raise ConfigError("missing (expected the stop time in seconds, > 0)", file, "stop_time")
+    stop = to_ticks(body["stop_time"], tick, file, "stop_time")
+
+    fmus: list[FmuSpec] = []
+    for i, f in enumerate(body["fmus"]):
+        key = f"fmus[{i}]"
+        if not isinstance(f, dict):
+            raise ConfigError("expected a table", file, key)
+        bad = set(f) - _KNOWN_FMU
+        if bad:
+            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_FMU))}", file,
+                              f"{key}.{sorted(bad)[0]}")
+        name = f.get("name")
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_]\w*", name):
+            raise ConfigError(f"expected an instance name (letters, digits, _; no dots), got {name!r}",
+                              file, f"{key}.name")
+        if name in [x.name for x in fmus]:
+            raise ConfigError(f"duplicate instance name {name!r}", file, f"{key}.name")
+        if not isinstance(f.get("fmu"), str):
+            raise ConfigError("expected a built-in FMU name or a path to a .fmu", file, f"{key}.fmu")
+        if "step" not in f:
+            raise ConfigError("missing (expected the communication step in seconds)", file, f"{key}.step")
+        step = to_ticks(f["step"], tick, file, f"{key}.step")
+        delay = f.get("delay")
+        if delay is not None and delay not in (0, 1):
+            raise ConfigError(f"expected 0 or 1 (samples of computation delay), got {delay!r}",
+                              file, f"{key}.delay")
+        start = f.get("start", {})
+        if not isinstance(start, dict):
+            raise ConfigError("expected a table of variable = value", file, f"{key}.start")
+        fmus.append(FmuSpec(name=name, fmu=f["fmu"], step=step, start=start, delay=delay))
+    _resolve_paths(fmus, file, base)
+
+    instances = {f.name for f in fmus}
+
+    def ref(value, key):
+        inst, var = _split(value, file, key)
+        if inst not in instances:
+            raise ConfigError(f"unknown instance {inst!r} in {value!r}; instances: "
+                              f"{', '.join(sorted(instances))}", file, key)
+        return inst, var
+
+    connections = []
+    for i, c in enumerate(body.get("connections", [])):
+        key = f"connections[{i}]"
+        if not isinstance(c, dict) or "from" not in c or "to" not in c:
+            raise ConfigError("expected a table with 'from' and 'to'", file, key)
+        connections.append(Connection(ref(c["from"], f"{key}.from"), ref(c["to"], f"{key}.to"), key))
+    seen = {}
+    for c in connections:
+        if c.dst in seen:
+            raise ConfigError(f"input {'.'.join(c.dst)} is already driven by {seen[c.dst]}", file, c.key)
+        seen[c.dst] = c.key
+
+    events = []
+    for i, e in enumerate(body.get("events", [])):
+        key = f"events[{i}]"
+        if not isinstance(e, dict) or not {"at", "set", "value"} <= set(e):
+            raise ConfigError("expected a table with 'at', 'set' and 'value'", file, key)
+        at = to_ticks(e["at"], tick, file, f"{key}.at", positive=False)
+        if at > stop:
+            raise ConfigError(f"event at {e['at']!r} s is after the stop time", file, f"{key}.at")
+        events.append(Event(at, ref(e["set"], f"{key}.set"), e["value"], key))
+    events.sort(key=lambda e: e.at)
+
+    rec = body.get("record", {})
+    record_step = None
+    if "step" in rec:
+        record_step = to_ticks(rec["step"], tick, file, "record.step")
+    record = None
+    if "variables" in rec:
+        record = [ref(v, f"record.variables[{i}]") for i, v in enumerate(rec["variables"])]
+    metrics = body.get("metrics", {})
+    return Config(file=file, raw=resolved, variables=variables, stop=stop, tick=tick, fmus=fmus,
+                  connections=connections, events=events, record_step=record_step,
+                  record=record, metrics=metrics)
+
+
+def _resolve_paths(fmus: list[FmuSpec], file: str, base: Path) -> None:
+    from fmus.builder import BUILTIN  # the name list only: nothing is built or loaded here
+
+    for i, f in enumerate(fmus):
+        if f.fmu in BUILTIN:
+            f.builtin = f.fmu
+            continue
+        p = Path(f.fmu)
+        if not p.is_absolute():
+            p = base / p
+        if not p.is_file():
+            raise ConfigError(f"FMU not found: {f.fmu} (looked at {p}); built-in FMUs: "
+                              f"{', '.join(BUILTIN)}", file, f"fmus[{i}].fmu")
+        f.path = p

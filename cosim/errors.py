@@ -1,0 +1,30 @@
+"""The master's exceptions: every message names the file/key, instance, variable or time."""
+
+
+class CosimError(Exception):
+    """Base of the master's errors."""
+
+    exit_status = 1
+
+
+class ConfigError(CosimError):
+    """The experiment config is wrong; raised before any FMU is loaded (exit status 2)."""
+
+    exit_status = 2
+
+    def __init__(self, message: str, file: str | None = None, key: str | None = None):
+        self.file, self.key = file, key
+        where = ": ".join(x for x in (file, key) if x)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class FmuError(CosimError):
+    """An FMU returned fmi2Error/fmi2Fatal (or fmi2Discard from fmi2DoStep)."""
+
+    def __init__(self, instance: str, function: str, time: float, status: int, log: list[str]):
+        self.instance, self.function, self.time, self.status, self.log = instance, function, time, status, log
+        label = {2: "discard", 3: "error", 4: "fatal"}.get(status, str(status))
+        text = f"instance {instance!r}: {function} returned {label} at t = {time:.9g} s"
+        if log:
+            text += "\n  FMU log:\n" + "\n".join("    " + line for m in log for line in m.splitlines())
+        super().__init__(text)

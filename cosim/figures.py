@@ -1,0 +1,83 @@
+"""The figures a run reports, computed from its recording with :mod:`cosim.metrics`.
+
+The config's ``[metrics]`` table says which signals to use::
+
+    [metrics]
+    f1 = 50.0                        # Hz, fundamental
+    periods = 5                      # steady-state window: the last N whole periods
+    current = "plant.ia"             # -> thd_h50_pct, thd_full_pct, i1_A
+    reference = "ctrl.ia_ref"        # with current -> es_rms_A, i1_err_pct, phase_err_deg
+    voltage = "plant.van"            # -> thd_h50_v_pct, thd_full_v_pct
+    turn_on_counters = ["plant.n_on_S1", ...]     # -> fsw_device_hz
+    commutation_counters = ["plant.n_com_S1", ...]  # -> commutations_device_hz
+
+Every figure is over the same window, so THD, e_s and switching frequency describe the
+same steady state. Keys end in their unit, as in every ``run.json``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cosim import metrics as m
+from cosim.errors import ConfigError
+
+SIGNALS = ("current", "reference", "voltage")
+COUNTERS = ("turn_on_counters", "commutation_counters")
+KNOWN = {"f1", "periods", "max_harmonic", *SIGNALS, *COUNTERS}
+
+
+def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
+    """(key, instance, variable) of every signal the metrics need, for config validation."""
+    bad = set(spec) - KNOWN
+    if bad:
+        raise ConfigError(f"unknown key; expected {', '.join(sorted(KNOWN))}", file,
+                          f"metrics.{sorted(bad)[0]}")
+    out = []
+    for key in SIGNALS:
+        if key in spec:
+            out.append((f"metrics.{key}", spec[key]))
+    for key in COUNTERS:
+        v = spec.get(key, [])
+        if not isinstance(v, list):
+            raise ConfigError("expected a list of 'instance.variable'", file, f"metrics.{key}")
+        out += [(f"metrics.{key}[{i}]", r) for i, r in enumerate(v)]
+    refs = []
+    for key, r in out:
+        if not isinstance(r, str) or "." not in r:
+            raise ConfigError(f"expected 'instance.variable', got {r!r}", file, key)
+        refs.append((key, *r.split(".", 1)))
+    if spec and ("f1" not in spec or "periods" not in spec):
+        raise ConfigError("expected f1 (Hz) and periods (whole fundamental periods)", file, "metrics")
+    return refs
+
+
+def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
+    """Figures of one run from its recording (columns as in results.csv, time first)."""
+    if not spec or data.shape[0] < 2:
+        return {}
+    col = {c: i for i, c in enumerate(columns)}
+    t = data[:, 0]
+    dt = m.sample_interval(t)
+    w = m.steady_window(t, spec["f1"], spec["periods"])
+    f1, H = spec["f1"], spec.get("max_harmonic", 50)
+    out = {"window_s": [float(t[w.start]), float(t[-1])]}
+    x = lambda key: data[w, col[spec[key]]]
+    if "current" in spec:
+        i = x("current")
+        out["thd_h50_pct"] = m.thd(i, dt, f1, H)
+        out["thd_full_pct"] = m.thd_full(i, dt, f1)
+        out["i1_A"] = abs(m.fundamental(i, dt, f1))
+        if "reference" in spec:
+            r = x("reference")
+            out["es_rms_A"] = m.rms_error(i, r)
+            out["i1_err_pct"], out["phase_err_deg"] = m.magnitude_phase_error(i, r, dt, f1)
+    if "voltage" in spec:
+        v = x("voltage")
+        out["thd_h50_v_pct"] = m.thd(v, dt, f1, H)
+        out["thd_full_v_pct"] = m.thd_full(v, dt, f1)
+    duration = float(t[-1] - t[w.start])
+    for key, name in (("turn_on_counters", "fsw_device_hz"), ("commutation_counters", "commutations_device_hz")):
+        if spec.get(key):
+            idx = [col[r] for r in spec[key]]
+            out[name] = m.switching_frequency(data[w.start, idx], data[-1, idx], duration)
+    return {k: (float(v) if not isinstance(v, list) else v) for k, v in out.items()}

@@ -1,0 +1,372 @@
+"""The co-simulation master: instantiate, step, propagate, record, free.
+
+Works with any FMI 2.0 co-simulation FMU by variable names alone (it knows nothing of our
+models). Time is an integer tick count; ``t = k * tick`` is computed, never accumulated.
+
+Semantics at each master time ``t`` (a multiple of some FMU's step, of the record step, or
+an event time), in this order:
+
+1. events due at ``t`` are applied (``fmi2Set*`` on an input or tunable parameter);
+2. every FMU whose step ends at ``t`` has its outputs read (one ``fmi2Get*`` per type);
+   outputs are read when a step *ends*, never earlier, so a value computed over
+   ``[t, t+h)`` reaches other FMUs at ``t+h`` (Jacobi coupling);
+3. FMUs with ``delay = 0`` due at ``t`` (controllers whose computation is taken as
+   instantaneous, as in paper 002's simulation) get their inputs, step and have their
+   outputs read at once, in dependency order, so the FMUs stepped after them see the new
+   outputs from ``t`` on;
+4. a result row is recorded if ``t`` is on the record grid: the values in effect at ``t``;
+5. the other FMUs due at ``t`` get their inputs (one ``fmi2Set*`` per type) and step.
+
+A controller with ``delay = 1`` is stepped in 5: it samples its inputs at ``t_k`` and its
+outputs act from ``t_k + Ts`` on (the computation delay of a digital controller).
+
+An FMU returning fmi2Error/fmi2Fatal (or fmi2Discard from fmi2DoStep, which a co-simulation
+without rollback cannot recover from) stops the run with an :class:`FmuError` naming the
+instance, the FMI function, the time and the FMU's last log lines; the recorder has flushed
+what was computed so far. fmi2Warning is logged and the run goes on.
+"""
+from __future__ import annotations
+
+import collections
+import ctypes
+import shutil
+import tempfile
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+
+from cosim.config import Config
+from cosim.errors import FmuError
+
+_CTYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+_TYPES = ("Real", "Integer", "Boolean")
+_LOG_LINES = 50
+
+
+@dataclass
+class _Inst:
+    name: str
+    spec: object
+    md: object
+    fmu: FMU2Slave = None
+    comp: object = None
+    step: int = 0
+    h: float = 0.0
+    delay0: bool = False
+    next: int = 0
+    end: int | None = 0
+    outs: dict = field(default_factory=dict)    # type -> (vr array, value array, n, names)
+    ins: dict = field(default_factory=dict)
+    links: list = field(default_factory=list)   # (src value array, i, dst value array, j)
+    gets: list = field(default_factory=list)
+    sets: list = field(default_factory=list)
+    do_step: object = None
+
+
+class Logbook:
+    """Collects every instance's log messages: the last lines per instance, and warnings."""
+
+    def __init__(self):
+        self.lines = collections.defaultdict(lambda: collections.deque(maxlen=_LOG_LINES))
+        self.warnings: list[str] = []
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+    def _log(self, env, instance, status, category, message):
+        name = instance.decode(errors="replace") if instance else "?"
+        text = message.decode(errors="replace") if message else ""
+        label = ["ok", "warning", "discard", "error", "fatal", "pending"][status] if 0 <= status <= 5 else str(status)
+        self.lines[name].append(f"[{label}] {text}")
+        if status == 1:
+            self.warnings.append(f"{name}: {text}")
+
+
+def variable_map(md) -> dict:
+    return {v.name: v for v in md.modelVariables}
+
+
+class Master:
+    """Run one validated :class:`Config` whose FMU paths are resolved (see cosim.run)."""
+
+    def __init__(self, cfg: Config, mds: dict, recorder, progress=None):
+        self.cfg, self.mds, self.recorder, self.progress = cfg, mds, recorder, progress
+        self.log = Logbook()
+        self.insts: dict[str, _Inst] = {}
+        self._tmp = tempfile.mkdtemp(prefix="cosim_")
+        self.t_ticks = 0
+        self.parameters: dict = {}
+
+    # -- FMI plumbing --------------------------------------------------------------------
+    def _check(self, status, inst: _Inst, function: str):
+        if status == 1:
+            return
+        if status > 1:
+            raise FmuError(inst.name, function, self.cfg.t(self.t_ticks), status,
+                           list(self.log.lines.get(inst.name, [])))
+
+    def _call(self, inst, function, *args):
+        self._check(inst.fmu._functions[function](inst.comp, *args), inst, function)
+
+    def _instantiate(self):
+        extracted = {}
+        for spec in self.cfg.fmus:
+            md = self.mds[spec.name]
+            key = str(spec.path)
+            if key not in extracted:
+                extracted[key] = extract(spec.path, unzipdir=Path(self._tmp) / f"{len(extracted)}_{spec.name}")
+            inst = _Inst(name=spec.name, spec=spec, md=md, step=spec.step, h=self.cfg.t(spec.step),
+                         delay0=spec.delay == 0 and _is_controller(md))
+            inst.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
+            self.insts[spec.name] = inst
+            self.t_ticks = 0
+            inst.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=True)
+            inst.comp = inst.fmu.component
+            inst.do_step = inst.fmu._functions["fmi2DoStep"]
+
+    def _arrays(self):
+        cfg = self.cfg
+        driven = collections.defaultdict(list)
+        for c in cfg.connections:
+            driven[c.dst[0]].append(c)
+        for inst in self.insts.values():
+            vmap = variable_map(inst.md)
+            outs = [v for v in inst.md.modelVariables if v.causality == "output" and v.type in _TYPES]
+            for typ in _TYPES:
+                vs = [v for v in outs if v.type == typ]
+                if vs:
+                    vr = (ctypes.c_uint * len(vs))(*[v.valueReference for v in vs])
+                    val = (_CTYPE[typ] * len(vs))()
+                    inst.outs[typ] = (vr, val, len(vs), [v.name for v in vs])
+                    inst.gets.append((inst.fmu._functions[f"fmi2Get{typ}"], vr, len(vs), val, f"fmi2Get{typ}"))
+            ins = [vmap[c.dst[1]] for c in driven[inst.name]]
+            for typ in _TYPES:
+                vs = [v for v in ins if v.type == typ]
+                if vs:
+                    vr = (ctypes.c_uint * len(vs))(*[v.valueReference for v in vs])
+                    val = (_CTYPE[typ] * len(vs))()
+                    inst.ins[typ] = (vr, val, len(vs), [v.name for v in vs])
+                    inst.sets.append((inst.fmu._functions[f"fmi2Set{typ}"], vr, len(vs), val, f"fmi2Set{typ}"))
+        for c in cfg.connections:
+            src, dst = self.insts[c.src[0]], self.insts[c.dst[0]]
+            typ = variable_map(src.md)[c.src[1]].type
+            _, sval, _, snames = src.outs[typ]
+            _, dval, _, dnames = dst.ins[typ]
+            dst.links.append((sval, snames.index(c.src[1]), dval, dnames.index(c.dst[1])))
+
+    def _set_value(self, inst: _Inst, name: str, value):
+        v = variable_map(inst.md)[name]
+        vr = (ctypes.c_uint * 1)(v.valueReference)
+        if v.type == "String":
+            arr = (ctypes.c_char_p * 1)(str(value).encode())
+        else:
+            arr = (_CTYPE[v.type] * 1)(value)
+        self._call(inst, f"fmi2Set{v.type}", vr, 1, arr)
+
+    def _initialize(self):
+        stop = self.cfg.t(self.cfg.stop)
+        for inst in self.insts.values():
+            self._call(inst, "fmi2SetupExperiment", 0, 0.0, 0.0, 1, stop)
+            for name, value in inst.spec.start.items():
+                self._set_value(inst, name, value)
+            self._call(inst, "fmi2EnterInitializationMode")
+            self._call(inst, "fmi2ExitInitializationMode")
+        for inst in self.insts.values():
+            self._read(inst)
+            self.parameters[inst.name] = self._parameters(inst)
+
+    def _parameters(self, inst) -> dict:
+        out = {}
+        for v in inst.md.modelVariables:
+            if v.causality == "parameter" and v.type in _TYPES:
+                val = (_CTYPE[v.type] * 1)()
+                inst.fmu._functions[f"fmi2Get{v.type}"](inst.comp, (ctypes.c_uint * 1)(v.valueReference), 1, val)
+                out[v.name] = bool(val[0]) if v.type == "Boolean" else val[0]
+        return out
+
+    def _read(self, inst):
+        comp = inst.comp
+        for f, vr, n, val, fname in inst.gets:
+            s = f(comp, vr, n, val)
+            if s:
+                self._check(s, inst, fname)
+
+    def _step(self, inst, t):
+        comp = inst.comp
+        for sval, i, dval, j in inst.links:
+            dval[j] = sval[i]
+        for f, vr, n, val, fname in inst.sets:
+            s = f(comp, vr, n, val)
+            if s:
+                self._check(s, inst, fname)
+        s = inst.do_step(comp, t * self.cfg.tick, inst.h, 1)
+        if s:
+            self._check(s, inst, "fmi2DoStep")
+
+    # -- the run -------------------------------------------------------------------------
+    def _record_refs(self):
+        if self.cfg.record is not None:
+            return list(self.cfg.record)
+        refs = []
+        for spec in self.cfg.fmus:
+            for v in self.mds[spec.name].modelVariables:
+                if v.causality == "output" and v.type in _TYPES:
+                    refs.append((spec.name, v.name))
+        return refs
+
+    def record_plan(self):
+        """Recorded columns, grouped by instance (config order) and type.
+
+        Returns ``(columns, types, plan)``; ``plan`` is a list of (ctypes value array, index
+        list) whose concatenated values are one row (without time).
+        """
+        wanted = collections.defaultdict(set)
+        for iname, var in self._record_refs():
+            wanted[iname].add(var)
+        columns, types, plan = [], [], []
+        for spec in self.cfg.fmus:
+            md_outs = [v for v in self.mds[spec.name].modelVariables
+                       if v.causality == "output" and v.type in _TYPES]
+            for typ in _TYPES:
+                names = [v.name for v in md_outs if v.type == typ]
+                idx = [k for k, n in enumerate(names) if n in wanted[spec.name]]
+                if idx:
+                    columns += [f"{spec.name}.{names[k]}" for k in idx]
+                    types += [typ] * len(idx)
+                    plan.append((typ, spec.name, idx))
+        return columns, types, plan
+
+    def _bind_plan(self, plan):
+        bound = []
+        for typ, iname, idx in plan:
+            arr = self.insts[iname].outs[typ][1]
+            bound.append((arr, None if idx == list(range(len(arr))) else idx))
+        return bound
+
+    def run(self) -> dict:
+        """Run to the stop time. Returns timing facts; raises FmuError on an FMU failure."""
+        cfg = self.cfg
+        wall0 = _time.perf_counter()
+        try:
+            self._instantiate()
+            self._arrays()
+            self._initialize()
+            order0 = _delay0_order([i for i in self.insts.values() if i.delay0], cfg)
+            rest = [i for i in self.insts.values() if not i.delay0]
+            insts = list(self.insts.values())
+            events = list(cfg.events)
+            ev = 0
+            rec_step = cfg.record_step or min(i.step for i in insts)
+            rec_next = 0
+            plan = self._bind_plan(self.record_plan()[2])
+            stop = cfg.stop
+            tick = cfg.tick
+            t = 0
+            n_steps = 0
+            last_report = wall0
+            progress = self.progress
+            check = self._check
+            write = self.recorder.write
+            # hot loop: FMI calls through the raw ctypes functions, values in preallocated
+            # arrays; a non-zero status (rare) goes to the checker
+            while True:
+                self.t_ticks = t
+                while ev < len(events) and events[ev].at == t:
+                    e = events[ev]
+                    self._set_value(self.insts[e.target[0]], e.target[1], e.value)
+                    ev += 1
+                for inst in insts:
+                    if inst.end == t:
+                        comp = inst.comp
+                        for f, vr, n, val, fname in inst.gets:
+                            s = f(comp, vr, n, val)
+                            if s:
+                                check(s, inst, fname)
+                        inst.end = None
+                running = t < stop
+                if running:
+                    for inst in order0:
+                        if inst.next == t:
+                            self._step(inst, t)
+                            self._read(inst)
+                            inst.next = t + inst.step
+                if t == rec_next:
+                    row = [t * tick]
+                    for arr, idx in plan:
+                        if idx is None:
+                            row += arr[:]
+                        else:
+                            row += [arr[k] for k in idx]
+                    write(row)
+                    rec_next += rec_step
+                if not running:
+                    break
+                for inst in rest:
+                    if inst.next == t:
+                        comp = inst.comp
+                        for sval, i, dval, j in inst.links:
+                            dval[j] = sval[i]
+                        for f, vr, n, val, fname in inst.sets:
+                            s = f(comp, vr, n, val)
+                            if s:
+                                check(s, inst, fname)
+                        s = inst.do_step(comp, t * tick, inst.h, 1)
+                        if s:
+                            check(s, inst, "fmi2DoStep")
+                        inst.end = inst.next = t + inst.step
+                t = rec_next if rec_next < stop else stop
+                for inst in insts:
+                    if inst.next < t:
+                        t = inst.next
+                if ev < len(events) and events[ev].at < t:
+                    t = events[ev].at
+                n_steps += 1
+                if progress and not n_steps & 1023:
+                    now = _time.perf_counter()
+                    if now - last_report > 0.5:
+                        progress(t / stop, now - wall0)
+                        last_report = now
+        finally:
+            self.recorder.flush()
+            self.close()
+        if self.progress:
+            self.progress(1.0, _time.perf_counter() - wall0)
+        return {"wall_s": _time.perf_counter() - wall0, "master_steps": n_steps,
+                "record_step_s": rec_step * tick}
+
+    def close(self):
+        for inst in self.insts.values():
+            if inst.comp is not None:
+                try:
+                    inst.fmu._functions["fmi2Terminate"](inst.comp)
+                    inst.fmu.freeInstance()
+                except Exception:  # a fatal FMU may refuse to terminate: still free the rest
+                    pass
+                inst.comp = None
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def _is_controller(md) -> bool:
+    """By convention a controller declares a parameter ``Ts`` (its sample time)."""
+    return any(v.name == "Ts" and v.causality == "parameter" for v in md.modelVariables)
+
+
+def _delay0_order(insts: list[_Inst], cfg: Config) -> list[_Inst]:
+    """Delay-0 FMUs in dependency order among themselves (config order breaks ties/loops)."""
+    names = [i.name for i in insts]
+    deps = {n: {c.src[0] for c in cfg.connections if c.dst[0] == n and c.src[0] in names and c.src[0] != n}
+            for n in names}
+    out, done = [], set()
+    while len(out) < len(names):
+        ready = [n for n in names if n not in done and deps[n] <= done]
+        n = ready[0] if ready else next(n for n in names if n not in done)
+        out.append(n)
+        done.add(n)
+    by = {i.name: i for i in insts}
+    return [by[n] for n in out]

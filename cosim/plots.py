@@ -1,0 +1,76 @@
+"""PNG plots beside a run's results: the figures a person would rather look at than read.
+
+``currents.png``: the current named by ``[metrics] current`` (and the other phases of the
+same instance, if recorded) with the reference, over the steady-state window;
+``spectrum.png``: its single-sided amplitude spectrum in % of the fundamental, harmonics
+2..50 shaded. Uses matplotlib's Agg backend (no screen needed).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cosim import metrics as m  # noqa: E402
+
+
+def _siblings(name: str, columns: list[str]) -> list[str]:
+    """'plant.ia' -> ['plant.ia', 'plant.ib', 'plant.ic'] where recorded."""
+    if name[-1] in "abc":
+        cands = [name[:-1] + x for x in "abc"]
+    elif len(name) > 4 and name[-5] in "abc" and name.endswith("_ref"):
+        cands = [name[:-5] + x + "_ref" for x in "abc"]
+    else:
+        cands = [name]
+    return [c for c in cands if c in columns]
+
+
+def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray) -> list[Path]:
+    if not spec or "current" not in spec or data.shape[0] < 4:
+        return []
+    out = Path(out)
+    col = {c: i for i, c in enumerate(columns)}
+    t = data[:, 0]
+    dt = m.sample_interval(t)
+    w = m.steady_window(t, spec["f1"], spec["periods"])
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    shown = slice(w.start, None)
+    for name in _siblings(spec["current"], columns):
+        ax.plot(t[shown] * 1e3, data[shown, col[name]], lw=0.9, label=name)
+    for name in _siblings(spec.get("reference", ""), columns) if spec.get("reference") else []:
+        ax.plot(t[shown] * 1e3, data[shown, col[name]], "k--", lw=0.7, label=name)
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("current (A)")
+    ax.set_title("phase currents and references (steady-state window)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    fig.tight_layout()
+    paths.append(out / "currents.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    x = data[w, col[spec["current"]]]
+    f, a = m.spectrum(x, dt)
+    a1 = abs(m.fundamental(x, dt, spec["f1"]))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.axvspan(2 * spec["f1"], 50 * spec["f1"], color="tab:orange", alpha=0.12,
+               label="harmonics 2..50 (thd_h50)")
+    ax.semilogy(f[1:], np.maximum(100 * a[1:] / a1, 1e-4), lw=0.8)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(f"amplitude (% of fundamental {a1:.3g})")
+    ax.set_title(f"spectrum of {spec['current']}: THD(2..50) {m.thd(x, dt, spec['f1']):.2f} %, "
+                 f"full band {m.thd_full(x, dt, spec['f1']):.2f} %")
+    ax.set_ylim(1e-3, 200)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "spectrum.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

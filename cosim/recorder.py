@@ -1,0 +1,53 @@
+"""Results streamed to CSV: a header of ``instance.variable`` names, time first.
+
+Rows are formatted as they come and written in blocks, so memory stays bounded whatever
+the run length, and :meth:`CsvRecorder.flush` (called by the master also when a run fails)
+puts every row computed so far on disk. Real columns get 12 significant digits (far below
+any physical resolution), Integer and Boolean columns are written as integers.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+_BLOCK_ROWS = 4096
+
+
+class CsvRecorder:
+    def __init__(self, path: Path, columns: list[str], types: list[str] | None = None):
+        self.path = Path(path)
+        self.columns = ["time"] + list(columns)
+        types = types or ["Real"] * len(columns)
+        self._fmt = ",".join(["%.12g"] + ["%.12g" if t == "Real" else "%d" for t in types]) + "\n"
+        self._file = open(self.path, "w", newline="")
+        self._file.write(",".join(self.columns) + "\n")
+        self._lines: list[str] = []
+        self.rows = 0
+
+    def write(self, row) -> None:
+        self._lines.append(self._fmt % tuple(row))
+        if len(self._lines) == _BLOCK_ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._file.closed:
+            return
+        if self._lines:
+            self._file.write("".join(self._lines))
+            self.rows += len(self._lines)
+            self._lines.clear()
+        self._file.flush()
+
+    def close(self) -> None:
+        self.flush()
+        self._file.close()
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """Read a results CSV back: (column names, 2-D array with one row per record)."""
+    path = Path(path)
+    with open(path) as f:
+        columns = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return columns, data

@@ -1,0 +1,203 @@
+"""Base class of our FMU wrappers: binds FMI variables to a core and fixes pythonfmu's XML.
+
+This module travels inside every FMU (vendored by :mod:`fmus.builder` under the FMU's
+build-unique package), so it imports only pythonfmu and the standard library.
+
+pythonfmu 0.7.0 writes a modelDescription that ``fmpy validate`` and other tools reject:
+Integer variables without ``variability="discrete"``, outputs without ``initial`` (so an
+InitialUnknowns list would be required), outputs without a ``dependencies`` list (OMSimulator
+then assumes direct feedthrough everywhere and reports algebraic loops), and no units. The
+one place that fixes all of it is :meth:`CoreSlave.to_xml`.
+"""
+from __future__ import annotations
+
+import traceback
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, Boolean
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+#: Display of the SI units we use, as FMI ``BaseUnit`` exponents.
+_SI = {
+    "s": {"s": 1}, "A": {"A": 1}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
+    "F": {"kg": -1, "m": -2, "s": 4, "A": 2}, "Hz": {"s": -1}, "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1}, "N.m": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
+    "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1}, "kg.m2": {"kg": 1, "m": 2}, "1": {},
+}
+
+#: Content hash of the cores this FMU carries; the builder writes it when it vendors this file.
+CORE_HASH = ""
+VERSION = "0.1.0"
+
+PYTHON_NOTE = ("Built with pythonfmu: needs CPython 3 with numpy and scipy at run time; C/C++ "
+               "hosts must have libpython on the loader path (e.g. LD_PRELOAD=libpython3.x.so).")
+
+
+class CoreSlave(Fmi2Slave):
+    """An FMI 2.0 co-simulation slave that only binds names to a numerical core.
+
+    Subclasses create their core in ``__init__``, declare variables with :meth:`parameter`,
+    :meth:`input`, :meth:`output`, and implement ``do_step``. Parameters are bound to core
+    attributes; after any parameter change the core's ``validate()`` runs before the next
+    step (and at ``exitInitializationMode``), so a non-physical value fails with an FMI
+    error and a log line naming the parameter and the accepted range.
+    """
+
+
+    #: modelDescription ``version``: the package version and the cores' content hash
+    version = f"{VERSION}+core.{CORE_HASH[:12]}" if CORE_HASH else VERSION
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._units: dict[str, str] = {}
+        self._depends: dict[str, tuple[str, ...]] = {}
+        self._getters: dict[str, dict] = {}
+        self._setters: dict[str, dict] = {}
+        self._dirty = True
+        self.core = None
+
+    def bind(self, core):
+        """Make ``core`` this slave's core, after checking it is the vendored copy.
+
+        pythonfmu puts every instance's resources folder first on ``sys.path`` and Python
+        keeps the first ``plants`` it imported, so an FMU could silently run the installed
+        package or another FMU's copy. The builder renames the vendored cores to a package
+        named after their content hash; a core from any other package is refused here.
+        """
+        module = type(core).__module__
+        if CORE_HASH and not module.startswith(f"fcsmpc_{CORE_HASH[:12]}."):
+            raise ImportError(f"{self.instance_name}: core {module} is not this FMU's vendored "
+                              f"copy fcsmpc_{CORE_HASH[:12]} (import rewrite missed?)")
+        self.core = core
+        return core
+
+    # -- declaration helpers -------------------------------------------------------------
+    def parameter(self, name, unit, description, obj, attr=None, kind=Real, tunable=True):
+        """A parameter bound to ``obj.attr`` (default attr = name)."""
+        attr = attr or name
+
+        def setter(v, obj=obj, attr=attr):
+            setattr(obj, attr, v)
+            self._dirty = True
+
+        var = kind(name, causality=Fmi2Causality.parameter,
+                   variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
+                   description=description, getter=lambda: getattr(obj, attr), setter=setter)
+        self._register(var, unit)
+
+    def input(self, name, unit, description, start, kind=Real):
+        """An input stored as an attribute of the slave (read it in ``do_step``)."""
+        setattr(self, name, start)
+        var = kind(name, causality=Fmi2Causality.input, description=description,
+                   variability=Fmi2Variability.discrete if kind is not Real else None,
+                   getter=lambda: getattr(self, name), setter=lambda v: setattr(self, name, v))
+        self._register(var, unit)
+
+    def output(self, name, unit, description, getter, kind=Real, depends=()):
+        """An output read through ``getter``; ``depends`` lists the inputs it feeds through."""
+        var = kind(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+                   variability=Fmi2Variability.discrete if kind is not Real else None,
+                   description=description, getter=getter)
+        self._register(var, unit)
+        self._depends[name] = tuple(depends)
+
+    def _register(self, var, unit):
+        self.register_variable(var, nested=False)
+        kind = type(var).__name__
+        self._getters.setdefault(kind, {})[var.value_reference] = var.getter
+        if var.setter is not None:
+            self._setters.setdefault(kind, {})[var.value_reference] = var.setter
+        if unit is not None:
+            self._units[var.name] = unit
+
+    # -- fast get/set: pythonfmu's loop type-checks every variable on every call, which is
+    #    most of the cost of a plant step; a dict per type does the same check once per vr
+    def _get(self, kind, vrs):
+        try:
+            getters = self._getters[kind]
+            return [getters[vr]() for vr in vrs]
+        except KeyError:
+            raise TypeError(f"{self.instance_name}: a value reference in {list(vrs)} is not a "
+                            f"{kind} variable") from None
+
+    def _set(self, kind, vrs, values):
+        try:
+            setters = self._setters[kind]
+            for vr, v in zip(vrs, values):
+                setters[vr](v)
+        except KeyError:
+            raise TypeError(f"{self.instance_name}: a value reference in {list(vrs)} is not a "
+                            f"settable {kind} variable") from None
+
+    def get_real(self, vrs):
+        return self._get("Real", vrs)
+
+    def get_integer(self, vrs):
+        return self._get("Integer", vrs)
+
+    def get_boolean(self, vrs):
+        return self._get("Boolean", vrs)
+
+    def set_real(self, vrs, values):
+        self._set("Real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("Integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("Boolean", vrs, values)
+
+    # -- FMI life cycle ------------------------------------------------------------------
+    def _validate_core(self):
+        try:
+            self.core.validate()
+        except ValueError as e:
+            self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
+            raise
+        self._dirty = False
+
+    def exit_initialization_mode(self):
+        self._validate_core()
+
+    def do_step(self, current_time, step_size):
+        try:
+            if self._dirty:
+                self._validate_core()
+            self.step(current_time, step_size)
+        except Exception as e:  # the log is all a foreign host gets: make it say what failed
+            self.log(f"{self.instance_name}: do_step at t={current_time!r} s failed: {e}\n"
+                     + traceback.format_exc(), Fmi2Status.error)
+            return False
+        return True
+
+    def step(self, t, h):  # pragma: no cover - subclasses implement
+        raise NotImplementedError
+
+    # -- modelDescription fixes ----------------------------------------------------------
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {})
+        text = getattr(type(self), "description", None) or self.description
+        root.set("description", f"{text} {PYTHON_NOTE}" if text else PYTHON_NOTE)
+        index = {}
+        for i, sv in enumerate(root.find("ModelVariables")):
+            index[sv.get("name")] = i + 1
+            typ = sv[0]
+            unit = self._units.get(sv.get("name"))
+            if unit and typ.tag == "Real":
+                typ.set("unit", unit)
+        outputs = root.find("ModelStructure/Outputs")
+        if outputs is not None:
+            names = {v: k for k, v in index.items()}
+            for u in outputs:
+                deps = self._depends.get(names[int(u.get("index"))], ())
+                u.set("dependencies", " ".join(str(index[d]) for d in deps))
+        used = sorted({u for n, u in self._units.items()} & set(_SI))
+        if used:
+            units = Element("UnitDefinitions")
+            for u in used:
+                base = SubElement(SubElement(units, "Unit", name=u), "BaseUnit")
+                for k, e in _SI[u].items():
+                    base.set(k, str(e))
+            root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
+        return root

@@ -1,0 +1,181 @@
+"""Build our FMUs: vendor the cores under a content-hashed package, then call pythonfmu.
+
+Every FMU carries its own copy of ``plants/``, ``controllers/`` and ``fmus/_slave.py``
+(an exported FMU is self-contained). pythonfmu puts each instance's resources folder first
+on ``sys.path`` and Python keeps the first module of a name it imported, so copies named
+``plants`` would silently stand in for each other and for the installed package. The
+builder therefore renames the copies to ``fcsmpc_<hash12>.plants`` etc., where the hash is
+over the original sources: two FMUs that share a package name share its content. Import
+lines ``from plants...``/``from controllers...``/``from fmus...`` are rewritten; any other
+form of import of those packages is a build error. The slave module gets a unique name too
+(``<wrapper>_<hash8>``), because pythonfmu imports it by name (pythonfmu issues #213, #228).
+
+The FMU records the hash in its ``version`` attribute (``0.1.0+core.<hash12>``) and in
+``resources/fcsmpc_build.json``; a built FMU whose hash differs from the current sources is
+stale and rebuilt by :func:`ensure_built`. Writes are atomic (temporary file, then
+``os.replace``) so concurrent builders never leave a half-written FMU.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+import pythonfmu
+
+ROOT = Path(__file__).resolve().parent.parent
+VERSION = "0.1.0"
+
+#: built-in FMU name -> wrapper module in fmus/ (its one CoreSlave subclass is the model)
+BUILTIN = {
+    "vsi_rl": "vsi_rl",
+    "fcs_mpc": "fcs_mpc",
+}
+
+_CORE_PACKAGES = ("plants", "controllers")
+_IMPORT = re.compile(r"^(\s*)from (plants|controllers|fmus)(\.| )", re.M)
+_BAD_IMPORT = re.compile(r"^\s*(import (plants|controllers|fmus)\b|from \. |from \.\w)", re.M)
+
+
+class BuildError(RuntimeError):
+    """The sources cannot be turned into an FMU."""
+
+
+def default_dir() -> Path:
+    """Where ``cosim run`` keeps built-in FMUs: ``$FCSMPC_FMU_DIR`` or the user cache."""
+    env = os.environ.get("FCSMPC_FMU_DIR")
+    if env:
+        return Path(env)
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return cache / "fcsmpc-cosim" / "fmus"
+
+
+def _core_files() -> list[Path]:
+    files = [p for pkg in _CORE_PACKAGES for p in sorted((ROOT / pkg).glob("*.py"))]
+    return files + [ROOT / "fmus" / "_slave.py"]
+
+
+def core_hash() -> str:
+    """SHA-256 over the original core sources (paths and bytes) and the pythonfmu version."""
+    h = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    for p in _core_files():
+        h.update(p.relative_to(ROOT).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def build_hash(name: str) -> str:
+    """Hash of one FMU: the cores plus its wrapper."""
+    wrapper = ROOT / "fmus" / f"{_module(name)}.py"
+    return hashlib.sha256((core_hash() + "\0").encode() + wrapper.read_bytes()).hexdigest()
+
+
+def _module(name: str) -> str:
+    try:
+        return BUILTIN[name]
+    except KeyError:
+        raise BuildError(f"unknown built-in FMU {name!r}; expected one of {', '.join(BUILTIN)}") from None
+
+
+def _rewrite(text: str, package: str, origin: Path) -> str:
+    bad = _BAD_IMPORT.search(text)
+    if bad:
+        raise BuildError(f"{origin}: line {text[:bad.start()].count(chr(10)) + 1}: "
+                         f"'{bad.group(0).strip()}': cores must use 'from plants.x import y' "
+                         "(absolute 'from' imports) so the builder can vendor them")
+    return _IMPORT.sub(lambda m: f"{m.group(1)}from {package}.{m.group(2)}{m.group(3)}", text)
+
+
+def _vendor(dest: Path, chash: str) -> str:
+    package = f"fcsmpc_{chash[:12]}"
+    pkg = dest / package
+    for sub in _CORE_PACKAGES + ("fmus",):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text(f'"""Vendored fcsmpc-cosim cores."""\nCORE_HASH = "{chash}"\n')
+    for src in _core_files():
+        text = _rewrite(src.read_text(), package, src)
+        if src.name == "_slave.py":
+            text, n = re.subn(r'^CORE_HASH = ""$', f'CORE_HASH = "{chash}"', text, flags=re.M)
+            if n != 1:
+                raise BuildError(f"{src}: expected one line 'CORE_HASH = \"\"'")
+        (pkg / src.relative_to(ROOT)).write_text(text)
+    return package
+
+
+def fmu_file(name: str, out: Path | None = None) -> Path:
+    """Path of built-in FMU ``name`` in ``out`` (default :func:`default_dir`)."""
+    _module(name)
+    return Path(out or default_dir()) / f"{name}.fmu"
+
+
+def built_hash(path: Path) -> str | None:
+    """The build hash recorded in an FMU we built, or None (missing, foreign or broken)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return json.loads(z.read("resources/fcsmpc_build.json"))["build_hash"]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def is_stale(name: str, path: Path) -> bool:
+    return built_hash(path) != build_hash(name)
+
+
+def build(name: str, out: Path | None = None) -> Path:
+    """Build built-in FMU ``name`` into ``out`` and return its path."""
+    module = _module(name)
+    chash, bhash = core_hash(), build_hash(name)
+    target = fmu_file(name, out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="fcsmpc_build_") as tmp:
+        tmp = Path(tmp)
+        src_dir = tmp / "src"
+        src_dir.mkdir()
+        package = _vendor(src_dir, chash)
+        wrapper = ROOT / "fmus" / f"{module}.py"
+        script = src_dir / f"{module}_{bhash[:8]}.py"
+        script.write_text(_rewrite(wrapper.read_text(), package, wrapper))
+        info = src_dir / "fcsmpc_build.json"
+        info.write_text(json.dumps({"name": name, "build_hash": bhash, "core_hash": chash,
+                                    "core_package": package, "version": VERSION}, indent=1))
+        fmu = pythonfmu.FmuBuilder.build_FMU(
+            script, dest=tmp / "out", project_files=[src_dir / package, info],
+            needsExecutionTool="false", canHandleVariableCommunicationStepSize="true",
+            canBeInstantiatedOnlyOncePerProcess="false")
+        # the build imported the vendored package from this temporary folder: forget it,
+        # or the next build in this process would look for its submodules here
+        for mod in [m for m in sys.modules if m == script.stem or m.split(".")[0] == package]:
+            del sys.modules[mod]
+        sys.path[:] = [p for p in sys.path if p != str(src_dir)]
+        partial = target.with_name(f".{target.name}.{os.getpid()}.part")
+        shutil.copyfile(fmu, partial)
+        os.replace(partial, target)
+    return target
+
+
+def ensure_built(name: str, out: Path | None = None) -> tuple[Path, bool]:
+    """Return (path, rebuilt): build ``name`` if missing or stale."""
+    path = fmu_file(name, out)
+    if path.exists() and not is_stale(name, path):
+        return path, False
+    return build(name, out), True
+
+
+def build_all(out: Path | None = None, names=None, force: bool = False, progress=None) -> list[Path]:
+    """Build the named (default all) built-in FMUs; skip up-to-date ones unless ``force``."""
+    paths = []
+    for name in names or BUILTIN:
+        if force:
+            path, done = build(name, out), True
+        else:
+            path, done = ensure_built(name, out)
+        if progress:
+            progress(name, path, done)
+        paths.append(path)
+    return paths

@@ -1,0 +1,39 @@
+"""FMU wrapper of :mod:`plants.vsi_rl`: two-level VSI feeding a star-connected RL load.
+
+Binds FMI names to the core and nothing else. Gates are held over each communication
+step, for which the core integrates exactly; ``van``..``vcn`` are the voltages applied
+during the step just completed (exact means over the step).
+"""
+from pythonfmu import Integer
+
+from fmus._slave import CoreSlave
+from plants.vsi_rl import VsiRl
+
+
+class VsiRlPlant(CoreSlave):
+    description = ("Two-level three-phase VSI feeding a star-connected RL load with floating "
+                   "neutral (paper 002); exact integration for gates held over each step.")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        c = self.bind(VsiRl())
+        self.parameter("Vdc", "V", "DC-link voltage", c)
+        self.parameter("R", "Ohm", "load resistance per phase", c)
+        self.parameter("L", "H", "load inductance per phase", c)
+        for x in "abc":
+            self.input(f"S{x}", None, f"leg {x} gate: 1 = upper switch on, 0 = lower on", 0,
+                       kind=Integer)
+        for k, x in enumerate("abc"):
+            self.output(f"i{x}", "A", f"phase {x} load current", lambda x=x: getattr(c, f"i{x}"))
+        for x in "abc":
+            self.output(f"v{x}n", "V", f"phase {x} voltage to the load neutral, over the last step",
+                        lambda x=x: getattr(c, f"v{x}n"))
+        for j in range(6):
+            self.output(f"n_on_S{j + 1}", None, f"turn-on events of switch S{j + 1} since start",
+                        lambda j=j: c.n_on[j], kind=Integer)
+        for j in range(6):
+            self.output(f"n_com_S{j + 1}", None, f"state changes of switch S{j + 1} since start",
+                        lambda j=j: c.n_com[j], kind=Integer)
+
+    def step(self, t, h):
+        self.core.step((self.Sa, self.Sb, self.Sc), h)
