@@ -83,12 +83,15 @@ def _fmt(v) -> str:
 
 
 def print_metrics(metrics: dict, stream=sys.stdout) -> None:
-    rows = [(k, _fmt(v)) for k, v in metrics.items() if k != "window_s"]
+    rows = [(k, "n/a" if v is None else _fmt(v)) for k, v in metrics.items()
+            if k not in ("window_s", "metric_errors")]
     width = max((len(k) for k, _ in rows), default=10)
     print(f"{'figure':{width}s}  value", file=stream)
     print(f"{'-' * width}  {'-' * 12}", file=stream)
     for k, v in rows:
         print(f"{k:{width}s}  {v}", file=stream)
+    for k, why in metrics.get("metric_errors", {}).items():
+        print(f"note: {k} n/a: {why}", file=stream)
 
 
 def cmd_run(args) -> int:

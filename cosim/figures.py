@@ -52,7 +52,11 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
 
 
 def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
-    """Figures of one run from its recording (columns as in results.csv, time first)."""
+    """Figures of one run from its recording (columns as in results.csv, time first).
+
+    A figure that cannot be computed (a THD of a signal with no fundamental, say) is None,
+    with the reason under ``metric_errors``: the other figures are still reported.
+    """
     if not spec or data.shape[0] < 2:
         return {}
     col = {c: i for i, c in enumerate(columns)}
@@ -60,24 +64,43 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
     f1, H = spec["f1"], spec.get("max_harmonic", 50)
-    out = {"window_s": [float(t[w.start]), float(t[-1])]}
+    out: dict = {"window_s": [float(t[w.start]), float(t[-1])]}
+    errors: dict = {}
+
+    def put(names, fn, *args):
+        try:
+            values = fn(*args)
+        except m.MetricError as e:
+            values = (None,) * len(names)
+            for n in names:
+                errors[n] = str(e)
+        if len(names) == 1:
+            values = (values,) if not isinstance(values, tuple) else values
+        for n, v in zip(names, values):
+            out[n] = None if v is None else float(v)
+
     x = lambda key: data[w, col[spec[key]]]
     if "current" in spec:
         i = x("current")
-        out["thd_h50_pct"] = m.thd(i, dt, f1, H)
-        out["thd_full_pct"] = m.thd_full(i, dt, f1)
-        out["i1_A"] = abs(m.fundamental(i, dt, f1))
+        put(["thd_h50_pct"], m.thd, i, dt, f1, H)
+        put(["thd_full_pct"], m.thd_full, i, dt, f1)
+        put(["i1_A"], lambda *a: abs(m.fundamental(*a)), i, dt, f1)
         if "reference" in spec:
             r = x("reference")
-            out["es_rms_A"] = m.rms_error(i, r)
-            out["i1_err_pct"], out["phase_err_deg"] = m.magnitude_phase_error(i, r, dt, f1)
+            put(["es_rms_A"], m.rms_error, i, r)
+            put(["i1_err_pct", "phase_err_deg"], m.magnitude_phase_error, i, r, dt, f1)
+            if out.get("i1_A") == 0.0:  # no fundamental: a phase means nothing
+                out["phase_err_deg"] = None
+                errors["phase_err_deg"] = "the current has no fundamental component"
     if "voltage" in spec:
         v = x("voltage")
-        out["thd_h50_v_pct"] = m.thd(v, dt, f1, H)
-        out["thd_full_v_pct"] = m.thd_full(v, dt, f1)
+        put(["thd_h50_v_pct"], m.thd, v, dt, f1, H)
+        put(["thd_full_v_pct"], m.thd_full, v, dt, f1)
     duration = float(t[-1] - t[w.start])
     for key, name in (("turn_on_counters", "fsw_device_hz"), ("commutation_counters", "commutations_device_hz")):
         if spec.get(key):
             idx = [col[r] for r in spec[key]]
-            out[name] = m.switching_frequency(data[w.start, idx], data[-1, idx], duration)
-    return {k: (float(v) if not isinstance(v, list) else v) for k, v in out.items()}
+            put([name], m.switching_frequency, data[w.start, idx], data[-1, idx], duration)
+    if errors:
+        out["metric_errors"] = errors
+    return out

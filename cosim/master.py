@@ -64,6 +64,7 @@ class _Inst:
     links: list = field(default_factory=list)   # (src value array, i, dst value array, j)
     gets: list = field(default_factory=list)
     sets: list = field(default_factory=list)
+    last_set: list = field(default_factory=list)  # per entry of sets: values last set
     do_step: object = None
 
 
@@ -153,6 +154,7 @@ class Master:
                     val = (_CTYPE[typ] * len(vs))()
                     inst.ins[typ] = (vr, val, len(vs), [v.name for v in vs])
                     inst.sets.append((inst.fmu._functions[f"fmi2Set{typ}"], vr, len(vs), val, f"fmi2Set{typ}"))
+                    inst.last_set.append(None)
         for c in cfg.connections:
             src, dst = self.insts[c.src[0]], self.insts[c.dst[0]]
             typ = variable_map(src.md)[c.src[1]].type
@@ -257,6 +259,8 @@ class Master:
             self._instantiate()
             self._arrays()
             self._initialize()
+            loop0 = _time.perf_counter()
+            init_s = loop0 - wall0
             order0 = _delay0_order([i for i in self.insts.values() if i.delay0], cfg)
             rest = [i for i in self.insts.values() if not i.delay0]
             insts = list(self.insts.values())
@@ -312,10 +316,15 @@ class Master:
                         comp = inst.comp
                         for sval, i, dval, j in inst.links:
                             dval[j] = sval[i]
-                        for f, vr, n, val, fname in inst.sets:
-                            s = f(comp, vr, n, val)
-                            if s:
-                                check(s, inst, fname)
+                        # an FMU keeps its inputs until set again: set only what changed
+                        # (gates change once per sample at most, the plant steps 4x as often)
+                        for k, (f, vr, n, val, fname) in enumerate(inst.sets):
+                            cur = val[:]
+                            if cur != inst.last_set[k]:
+                                s = f(comp, vr, n, val)
+                                if s:
+                                    check(s, inst, fname)
+                                inst.last_set[k] = cur
                         s = inst.do_step(comp, t * tick, inst.h, 1)
                         if s:
                             check(s, inst, "fmi2DoStep")
@@ -337,7 +346,9 @@ class Master:
             self.close()
         if self.progress:
             self.progress(1.0, _time.perf_counter() - wall0)
-        return {"wall_s": _time.perf_counter() - wall0, "master_steps": n_steps,
+        end = _time.perf_counter()
+        return {"wall_s": end - wall0, "init_wall_s": init_s, "loop_wall_s": end - loop0,
+                "master_steps": n_steps,
                 "record_step_s": rec_step * tick}
 
     def close(self):

@@ -230,8 +230,8 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
     columns, data = read_csv(out / "results.csv")
     try:
         met = figures.compute(cfg.metrics, columns, data)
-    except ValueError as e:
-        met = {"error": str(e)}
+    except ValueError as e:  # e.g. a record shorter than the steady-state window
+        met = {"metric_errors": {"all": str(e)}}
     met["sim_s"] = cfg.t(cfg.stop)
     met["wall_s"] = info["wall_s"]
     met["record_step_s"] = info["record_step_s"]
