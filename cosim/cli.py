@@ -21,9 +21,9 @@ def _eprint(*a):
 class Progress:
     """A progress line on a terminal, plain lines (every 10 %) otherwise."""
 
-    def __init__(self, label: str, stream=sys.stderr):
-        self.label, self.stream = label, stream
-        self.tty = stream.isatty()
+    def __init__(self, label: str, stream=None):
+        self.label, self.stream = label, stream or sys.stderr
+        self.tty = self.stream.isatty()
         self._last_decile = -1
         self._shown = False
 
@@ -82,7 +82,8 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def print_metrics(metrics: dict, stream=sys.stdout) -> None:
+def print_metrics(metrics: dict, stream=None) -> None:
+    stream = stream or sys.stdout
     rows = [(k, "n/a" if v is None else _fmt(v)) for k, v in metrics.items()
             if k not in ("window_s", "metric_errors")]
     width = max((len(k) for k, _ in rows), default=10)

@@ -11,7 +11,9 @@ The config's ``[metrics]`` table says which signals to use::
     turn_on_counters = ["plant.n_on_S1", ...]     # -> fsw_device_hz
     commutation_counters = ["plant.n_com_S1", ...]  # -> commutations_device_hz
 
-Every figure is over the same window, so THD, e_s and switching frequency describe the
+``reference`` is whatever the recording holds: for our controllers the reference as the
+controller saw it, held over each sample (at Ts = 100 us the continuous sine gives an
+e_s about 1 % different). Every figure is over the same window, so THD, e_s and switching frequency describe the
 same steady state. Keys end in their unit, as in every ``run.json``.
 """
 from __future__ import annotations

@@ -66,6 +66,7 @@ class _Inst:
     sets: list = field(default_factory=list)
     last_set: list = field(default_factory=list)  # per entry of sets: values last set
     do_step: object = None
+    failed: int = 0                             # worst status returned (0 = none)
 
 
 class Logbook:
@@ -108,6 +109,7 @@ class Master:
         if status == 1:
             return
         if status > 1:
+            inst.failed = max(inst.failed, status)
             raise FmuError(inst.name, function, self.cfg.t(self.t_ticks), status,
                            list(self.log.lines.get(inst.name, [])))
 
@@ -127,7 +129,11 @@ class Master:
                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
             self.insts[spec.name] = inst
             self.t_ticks = 0
-            inst.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=True)
+            try:
+                inst.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=True)
+            except Exception:  # fmpy raises a bare Exception when fmi2Instantiate gives NULL
+                raise FmuError(spec.name, "fmi2Instantiate", 0.0, 4,
+                               list(self.log.lines.get(spec.name, []))) from None
             inst.comp = inst.fmu.component
             inst.do_step = inst.fmu._functions["fmi2DoStep"]
 
@@ -352,15 +358,33 @@ class Master:
                 "record_step_s": rec_step * tick}
 
     def close(self):
+        # FMI 2.0, 2.1.3: after fmi2Error only fmi2FreeInstance (or reset) may be called;
+        # after fmi2Fatal nothing at all. pythonfmu 0.7.0 releases its Python objects when
+        # it reports fatal and again in fmi2FreeInstance, a double free that corrupts the
+        # interpreter: a fatal instance is left alone (a small leak per failed run).
         for inst in self.insts.values():
-            if inst.comp is not None:
-                try:
-                    inst.fmu._functions["fmi2Terminate"](inst.comp)
-                    inst.fmu.freeInstance()
-                except Exception:  # a fatal FMU may refuse to terminate: still free the rest
-                    pass
-                inst.comp = None
+            if inst.comp is None:
+                continue
+            if inst.failed < 3:
+                inst.fmu._functions["fmi2Terminate"](inst.comp)
+            if inst.failed < 4:
+                free_instance(inst.fmu)
+            inst.comp = None
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def free_instance(fmu: FMU2Slave) -> None:
+    """``fmi2FreeInstance`` without unloading the shared library.
+
+    fmpy's ``freeInstance`` also ``dlclose``s the library. A pythonfmu FMU leaves Python
+    objects behind whose code lives in that library, and the garbage collector then
+    crashes the process when it reaches them (seen here after a few hundred instances).
+    Libraries stay loaded until the process ends; a second load of the same file is
+    only a reference count.
+    """
+    if fmu.component is not None:
+        fmu._functions["fmi2FreeInstance"](fmu.component)
+        fmu.component = None
 
 
 def _is_controller(md) -> bool:

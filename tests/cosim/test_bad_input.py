@@ -1,0 +1,122 @@
+"""Every bad-input case stops before any FMU is loaded: exit status 2, one clear line
+naming the file and key, no traceback. A non-physical parameter fails at initialisation
+with exit status 1, naming the parameter and the accepted range."""
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from cosim import master
+from cosim.cli import main
+from cosim.config import SCENARIO_DIR
+
+BASE = (SCENARIO_DIR / "vsi-rl-fcs.toml").read_text()
+
+
+@pytest.fixture
+def no_fmu_load(monkeypatch, built):
+    # ``built``: FMUs exist beforehand, so stderr holds the error alone (no build notes)
+    """Fail the test if the master instantiates any FMU."""
+
+    def refuse(*a, **k):
+        raise AssertionError("an FMU was loaded for a config that is invalid")
+
+    monkeypatch.setattr(master, "FMU2Slave", refuse)
+
+
+def run_cli(capsys, *args):
+    status = main(["run", *args])
+    cap = capsys.readouterr()
+    return status, cap.err
+
+
+def write(tmp_path, text, name="bad.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def one_line(err: str) -> str:
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+CASES = [
+    # (id, transform of the base config, expected key, expected words)
+    ("toml-syntax", lambda s: s.replace('fmu = "vsi_rl"', 'fmu = "vsi_rl'), None, ["TOML syntax", "line 15"]),
+    ("unknown-fmu", lambda s: s.replace('fmu = "vsi_rl"', 'fmu = "no_such.fmu"'), "fmus[0].fmu", ["FMU not found"]),
+    ("unknown-instance", lambda s: s.replace('from = "ctrl.Sa"', 'from = "ctl.Sa"'), "connections[0].from",
+     ["unknown instance 'ctl'"]),
+    ("unknown-variable", lambda s: s.replace('from = "ctrl.Sa"', 'from = "ctrl.Sx"'), "connections[0].from",
+     ["no variable 'Sx'"]),
+    ("input-to-input", lambda s: s.replace('from = "ctrl.Sa"', 'from = "ctrl.ia"'), "connections[0].from",
+     ["input-to-input"]),
+    ("output-to-output", lambda s: s.replace('to = "plant.Sa"', 'to = "plant.ia"'), "connections[0].to",
+     ["output-to-output"]),
+    ("type-mismatch", lambda s: s.replace('from = "ctrl.Sa"', 'from = "ctrl.ia_ref"'), "connections[0]",
+     ["type mismatch", "Real", "Integer"]),
+    ("step-not-ticks", lambda s: s.replace('plant_step = 25e-6', 'plant_step = 25.00000001e-6'),
+     "fmus[0].step", ["not a whole number of ticks"]),
+    ("ts-disagrees", lambda s: s.replace('Ts = "$Ts"', 'Ts = 200e-6'), "fmus[1].step",
+     ["Ts = 0.0002", "must agree"]),
+    ("stop-time-zero", lambda s: s.replace('stop_time = 0.2 ', 'stop_time = 0.0 '), "stop_time", ["> 0"]),
+    ("event-unknown-variable", lambda s: s + '\n[[events]]\nat = 0.01\nset = "ctrl.Iref"\nvalue = 5.0\n',
+     "events[0].set", ["no variable 'Iref'"]),
+    ("event-not-ticks", lambda s: s + '\n[[events]]\nat = 0.0100000000001\nset = "ctrl.I_ref"\nvalue = 5.0\n',
+     "events[0].at", ["not a whole number of ticks"]),
+    ("event-on-connected-input", lambda s: s + '\n[[events]]\nat = 0.01\nset = "plant.Sa"\nvalue = 1\n',
+     "events[0].set", ["driven by"]),
+    ("start-on-output", lambda s: s.replace('R = 10.0             # 002', 'ia = 1.0\nR = 10.0             # 002'),
+     "fmus[0].start.ia", ["output"]),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_config_errors(tmp_path, capsys, no_fmu_load, case):
+    _, transform, key, words = case
+    text = transform(BASE)
+    assert text != BASE, "the case did not change the config"
+    path = write(tmp_path, text)
+    status, err = run_cli(capsys, path, "--out", str(tmp_path / "o"))
+    line = one_line(err)
+    assert status == 2
+    assert path in line
+    if key:
+        assert f": {key}: " in line, line
+    for w in words:
+        assert w in line, line
+
+
+def test_missing_file(capsys, no_fmu_load):
+    status, err = run_cli(capsys, "nowhere/none.toml")
+    assert status == 2 and "config file not found: nowhere/none.toml" in one_line(err)
+
+
+def test_unknown_scenario(capsys, no_fmu_load):
+    status, err = run_cli(capsys, "no-such-scenario")
+    line = one_line(err)
+    assert status == 2 and "unknown scenario 'no-such-scenario'" in line and "vsi-rl-fcs" in line
+
+
+def test_unknown_set_name(capsys, no_fmu_load):
+    status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "Tss=1e-4")
+    assert status == 2 and "--set Tss" in one_line(err)
+
+
+def test_set_scenario_variable_then_instance_variable(tmp_path):
+    from cosim import config
+
+    cfg = config.load("vsi-rl-fcs", ["Ts=300e-6", "plant.R=5"])
+    assert cfg.fmu("ctrl").step == 300_000 and cfg.fmu("ctrl").start["Ts"] == pytest.approx(300e-6)
+    assert cfg.fmu("plant").start["R"] == 5
+
+
+def test_non_physical_parameter_fails_at_initialisation(tmp_path, capsys):
+    status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "plant.L=0", "--out", str(tmp_path / "o"))
+    assert status == 1
+    assert "fmi2ExitInitializationMode" in err and "'plant'" in err
+    assert re.search(r"parameter L = 0(\.0)? H is outside the accepted range \(0, inf\) H", err), err
+    assert (tmp_path / "o" / "run.json").exists()
