@@ -1,7 +1,9 @@
 """PNG plots beside a run's results: the figures a person would rather look at than read.
 
 ``currents.png``: the current named by ``[metrics] current`` (and the other phases of the
-same instance, if recorded) with the reference, over the steady-state window;
+same instance, if recorded) with the reference, and the ``voltage`` below it, over the last
+two fundamental periods (voltages are held over a step: drawn as steps, ending at each
+sample);
 ``spectrum.png``: its single-sided amplitude spectrum in % of the fundamental, harmonics
 2..50 shaded. Uses matplotlib's Agg backend (no screen needed).
 """
@@ -29,7 +31,7 @@ def _siblings(name: str, columns: list[str]) -> list[str]:
     return [c for c in cands if c in columns]
 
 
-def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray) -> list[Path]:
+def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str = "") -> list[Path]:
     if not spec or "current" not in spec or data.shape[0] < 4:
         return []
     out = Path(out)
@@ -39,17 +41,27 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray) -> list[Pa
     w = m.steady_window(t, spec["f1"], spec["periods"])
     paths = []
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    shown = slice(w.start, None)
+    # the last two periods: the ripple stays readable (the figures use the whole window)
+    shown = slice(max(w.start, len(t) - 1 - int(round(2 / (spec["f1"] * dt)))), None)
+    rows = 2 if spec.get("voltage") in col else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 3.2 * rows + 0.8), sharex=True, squeeze=False)
+    ax = axes[0, 0]
     for name in _siblings(spec["current"], columns):
         ax.plot(t[shown] * 1e3, data[shown, col[name]], lw=0.9, label=name)
     for name in _siblings(spec.get("reference", ""), columns) if spec.get("reference") else []:
         ax.plot(t[shown] * 1e3, data[shown, col[name]], "k--", lw=0.7, label=name)
-    ax.set_xlabel("time (ms)")
     ax.set_ylabel("current (A)")
-    ax.set_title("phase currents and references (steady-state window)")
+    ax.set_title(f"{title}: phase currents and references" if title else "phase currents and references")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8, ncol=2)
+    if rows == 2:
+        axv = axes[1, 0]
+        axv.step(t[shown] * 1e3, data[shown, col[spec["voltage"]]], where="pre", lw=0.7,
+                 label=spec["voltage"])
+        axv.set_ylabel("voltage (V)")
+        axv.grid(alpha=0.3)
+        axv.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time (ms)")
     fig.tight_layout()
     paths.append(out / "currents.png")
     fig.savefig(paths[-1], dpi=110)

@@ -240,7 +240,8 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
     if plots:
         from cosim import plots as p
         try:
-            info["plots"] = [str(x.name) for x in p.draw(out, cfg.metrics, columns, data)]
+            info["plots"] = [str(x.name) for x in p.draw(out, cfg.metrics, columns, data,
+                                                                    title=cfg.scenario or Path(cfg.file).stem)]
         except Exception as e:  # a plot must never lose a finished run
             info["plots_error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
