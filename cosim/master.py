@@ -145,22 +145,13 @@ class Master:
         for inst in self.insts.values():
             vmap = variable_map(inst.md)
             outs = [v for v in inst.md.modelVariables if v.causality == "output" and v.type in _TYPES]
-            for typ in _TYPES:
-                vs = [v for v in outs if v.type == typ]
-                if vs:
-                    vr = (ctypes.c_uint * len(vs))(*[v.valueReference for v in vs])
-                    val = (_CTYPE[typ] * len(vs))()
-                    inst.outs[typ] = (vr, val, len(vs), [v.name for v in vs])
-                    inst.gets.append((inst.fmu._functions[f"fmi2Get{typ}"], vr, len(vs), val, f"fmi2Get{typ}"))
-            ins = [vmap[c.dst[1]] for c in driven[inst.name]]
-            for typ in _TYPES:
-                vs = [v for v in ins if v.type == typ]
-                if vs:
-                    vr = (ctypes.c_uint * len(vs))(*[v.valueReference for v in vs])
-                    val = (_CTYPE[typ] * len(vs))()
-                    inst.ins[typ] = (vr, val, len(vs), [v.name for v in vs])
-                    inst.sets.append((inst.fmu._functions[f"fmi2Set{typ}"], vr, len(vs), val, f"fmi2Set{typ}"))
-                    inst.last_set.append(None)
+            for typ, batch in _batches(outs):
+                inst.outs[typ] = batch
+                inst.gets.append((inst.fmu._functions[f"fmi2Get{typ}"], batch[0], batch[2], batch[1], f"fmi2Get{typ}"))
+            for typ, batch in _batches([vmap[c.dst[1]] for c in driven[inst.name]]):
+                inst.ins[typ] = batch
+                inst.sets.append((inst.fmu._functions[f"fmi2Set{typ}"], batch[0], batch[2], batch[1], f"fmi2Set{typ}"))
+                inst.last_set.append(None)
         for c in cfg.connections:
             src, dst = self.insts[c.src[0]], self.insts[c.dst[0]]
             typ = variable_map(src.md)[c.src[1]].type
@@ -371,6 +362,15 @@ class Master:
                 free_instance(inst.fmu)
             inst.comp = None
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def _batches(variables):
+    """Per FMI type: (value-reference array, value array, count, names), for batched calls."""
+    for typ in _TYPES:
+        vs = [v for v in variables if v.type == typ]
+        if vs:
+            vr = (ctypes.c_uint * len(vs))(*[v.valueReference for v in vs])
+            yield typ, (vr, (_CTYPE[typ] * len(vs))(), len(vs), [v.name for v in vs])
 
 
 def free_instance(fmu: FMU2Slave) -> None:
