@@ -12,6 +12,7 @@ one place that fixes all of it is :meth:`CoreSlave.to_xml`.
 from __future__ import annotations
 
 import traceback
+from functools import partial
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, Boolean
@@ -83,7 +84,7 @@ class CoreSlave(Fmi2Slave):
 
         var = kind(name, causality=Fmi2Causality.parameter,
                    variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
-                   description=description, getter=lambda: getattr(obj, attr), setter=setter)
+                   description=description, getter=partial(getattr, obj, attr), setter=setter)
         self._register(var, unit)
 
     def input(self, name, unit, description, start, kind=Real):
@@ -91,7 +92,7 @@ class CoreSlave(Fmi2Slave):
         setattr(self, name, start)
         var = kind(name, causality=Fmi2Causality.input, description=description,
                    variability=Fmi2Variability.discrete if kind is not Real else None,
-                   getter=lambda: getattr(self, name), setter=lambda v: setattr(self, name, v))
+                   getter=partial(getattr, self, name), setter=partial(setattr, self, name))
         self._register(var, unit)
 
     def output(self, name, unit, description, getter, kind=Real, depends=()):

@@ -4,6 +4,8 @@ Binds FMI names to the core and nothing else. Gates are held over each communica
 step, for which the core integrates exactly; ``van``..``vcn`` are the voltages applied
 during the step just completed (exact means over the step).
 """
+from functools import partial
+
 from pythonfmu import Integer
 
 from fmus._slave import CoreSlave
@@ -24,10 +26,10 @@ class VsiRlPlant(CoreSlave):
             self.input(f"S{x}", None, f"leg {x} gate: 1 = upper switch on, 0 = lower on", 0,
                        kind=Integer)
         for k, x in enumerate("abc"):
-            self.output(f"i{x}", "A", f"phase {x} load current", lambda x=x: getattr(c, f"i{x}"))
+            self.output(f"i{x}", "A", f"phase {x} load current", partial(getattr, c, f"i{x}"))
         for x in "abc":
             self.output(f"v{x}n", "V", f"phase {x} voltage to the load neutral, over the last step",
-                        lambda x=x: getattr(c, f"v{x}n"))
+                        partial(getattr, c, f"v{x}n"))
         for j in range(6):
             self.output(f"n_on_S{j + 1}", None, f"turn-on events of switch S{j + 1} since start",
                         lambda j=j: c.n_on[j], kind=Integer)
