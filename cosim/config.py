@@ -13,8 +13,9 @@ A config (one file per experiment; built-in scenarios live in ``cosim/scenarios/
     name = "plant"               # instance name (no dots)
     fmu = "vsi_rl"               # a built-in FMU name or a path (relative to this file)
     step = "$Ts / 5"             # s; "$name" expressions use [variables]
-    delay = 0                    # samples of computation delay: 0 or 1 (default: 1 for an
-                                 # FMU with a parameter Ts (a controller), else 0)
+    delay = 0                    # samples of computation delay: 0 (stepped before the
+                                 # FMUs it feeds, output acting at once) or 1 (the default
+                                 # for an FMU with a parameter Ts, i.e. a controller)
     [fmus.start]                 # start values of parameters and inputs
     R = 10.0
 
@@ -121,7 +122,7 @@ def list_scenarios() -> dict[str, str]:
 def locate(name: str) -> tuple[Path, str | None]:
     """A config path or a scenario name -> (file, scenario name or None)."""
     p = Path(name)
-    if p.suffix == ".toml" or p.exists() or "/" in name:
+    if p.suffix == ".toml" or p.is_file() or "/" in name:
         if not p.is_file():
             raise ConfigError(f"config file not found: {name}")
         return p, None

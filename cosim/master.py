@@ -124,7 +124,7 @@ class Master:
             if key not in extracted:
                 extracted[key] = extract(spec.path, unzipdir=Path(self._tmp) / f"{len(extracted)}_{spec.name}")
             inst = _Inst(name=spec.name, spec=spec, md=md, step=spec.step, h=self.cfg.t(spec.step),
-                         delay0=spec.delay == 0 and _is_controller(md))
+                         delay0=spec.delay == 0)
             inst.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
             self.insts[spec.name] = inst

@@ -83,8 +83,8 @@ def check(cfg: Config, mds: dict) -> None:
                 raise ConfigError(f"{spec.name}.{name} is {v.type}, got {value!r}", f, key)
         md = mds[spec.name]
         has_events = "nextEventTime" in vmaps[spec.name]
-        if spec.delay is None:
-            spec.delay = 1 if _is_controller(md) else 0
+        if spec.delay is None and _is_controller(md):
+            spec.delay = 1  # a digital controller's computation delay, unless the config says 0
         if _is_controller(md) and not has_events:
             ts = spec.start.get("Ts", vmaps[spec.name]["Ts"].start)
             try:
