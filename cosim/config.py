@@ -31,6 +31,7 @@ A config (one file per experiment; built-in scenarios live in ``cosim/scenarios/
     [record]
     step = 20e-6                 # s (default: the finest FMU step)
     variables = ["plant.ia"]     # default: every output of every FMU
+    edges = false                # also a row at every event-aligned edge (time not uniform)
 
     [metrics]                    # see cosim.figures
     f1 = 50.0
@@ -99,6 +100,7 @@ class Config:
     record_step: int | None
     record: list[tuple[str, str]] | None
     metrics: dict
+    record_edges: bool = False
     scenario: str | None = None
 
     def fmu(self, name: str) -> FmuSpec:
@@ -334,10 +336,16 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
     record = None
     if "variables" in rec:
         record = [ref(v, f"record.variables[{i}]") for i, v in enumerate(rec["variables"])]
+    edges = rec.get("edges", False)
+    if not isinstance(edges, bool):
+        raise ConfigError(f"expected true or false, got {edges!r}", file, "record.edges")
+    bad = set(rec) - {"step", "variables", "edges"}
+    if bad:
+        raise ConfigError("unknown key; expected step, variables, edges", file, f"record.{sorted(bad)[0]}")
     metrics = body.get("metrics", {})
     return Config(file=file, raw=resolved, variables=variables, stop=stop, tick=tick, fmus=fmus,
                   connections=connections, events=events, record_step=record_step,
-                  record=record, metrics=metrics)
+                  record=record, metrics=metrics, record_edges=edges)
 
 
 def _resolve_paths(fmus: list[FmuSpec], file: str, base: Path) -> None:

@@ -67,6 +67,8 @@ class _Inst:
     last_set: list = field(default_factory=list)  # per entry of sets: values last set
     do_step: object = None
     failed: int = 0                             # worst status returned (0 = none)
+    feedthrough: bool = False                   # some output depends on inputs (re-read after set)
+    grouped: bool = False                       # in the event-aligned group
 
 
 class Logbook:
@@ -102,6 +104,7 @@ class Master:
         self.insts: dict[str, _Inst] = {}
         self._tmp = tempfile.mkdtemp(prefix="cosim_")
         self.t_ticks = 0
+        self.t_sub = None          # time of an event-aligned sub-step, s (None on the grid)
         self.parameters: dict = {}
 
     # -- FMI plumbing --------------------------------------------------------------------
@@ -110,7 +113,8 @@ class Master:
             return
         if status > 1:
             inst.failed = max(inst.failed, status)
-            raise FmuError(inst.name, function, self.cfg.t(self.t_ticks), status,
+            now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
+            raise FmuError(inst.name, function, now, status,
                            list(self.log.lines.get(inst.name, [])))
 
     def _call(self, inst, function, *args):
@@ -136,6 +140,10 @@ class Master:
                                list(self.log.lines.get(spec.name, []))) from None
             inst.comp = inst.fmu.component
             inst.do_step = inst.fmu._functions["fmi2DoStep"]
+            # FMI 2.0: an output without a dependencies list depends on every input.
+            # Controllers are excluded: their delay model decides when outputs act.
+            inst.feedthrough = not _is_controller(md) and any(
+                u.dependencies is None or len(u.dependencies) > 0 for u in md.outputs)
 
     def _arrays(self):
         cfg = self.cfg
@@ -196,18 +204,6 @@ class Master:
             if s:
                 self._check(s, inst, fname)
 
-    def _step(self, inst, t):
-        comp = inst.comp
-        for sval, i, dval, j in inst.links:
-            dval[j] = sval[i]
-        for f, vr, n, val, fname in inst.sets:
-            s = f(comp, vr, n, val)
-            if s:
-                self._check(s, inst, fname)
-        s = inst.do_step(comp, t * self.cfg.tick, inst.h, 1)
-        if s:
-            self._check(s, inst, "fmi2DoStep")
-
     # -- the run -------------------------------------------------------------------------
     def _record_refs(self):
         if self.cfg.record is not None:
@@ -248,6 +244,65 @@ class Master:
             bound.append((arr, None if idx == list(range(len(arr))) else idx))
         return bound
 
+    def _plan_groups(self):
+        """Order the FMUs and find the event-aligned group (see the module docstring)."""
+        cfg = self.cfg
+        order0 = _delay0_order([i for i in self.insts.values() if i.delay0], cfg)
+        rest = _feedthrough_order([i for i in self.insts.values() if not i.delay0], cfg)
+        sources = [i for i in rest if "nextEventTime" in i.outs.get("Real", (0, 0, 0, []))[3]]
+        group = []
+        if sources:
+            finest = min(i.step for i in rest if not _is_controller(i.md))
+            group = [i for i in rest if i.step == finest and not _is_controller(i.md)]
+            for i in group:
+                i.grouped = True
+        self._sources = [(i.outs["Real"][1], i.outs["Real"][3].index("nextEventTime")) for i in sources]
+        return order0, rest, group
+
+    def _set_inputs(self, inst):
+        comp = inst.comp
+        for sval, i, dval, j in inst.links:
+            dval[j] = sval[i]
+        # an FMU keeps its inputs until set again: set only what changed
+        # (gates change once per sample at most, the plant steps several times per sample)
+        for k, (f, vr, n, val, fname) in enumerate(inst.sets):
+            cur = val[:]
+            if cur != inst.last_set[k]:
+                s = f(comp, vr, n, val)
+                if s:
+                    self._check(s, inst, fname)
+                inst.last_set[k] = cur
+        if inst.feedthrough:
+            self._read(inst)
+
+    def _step_group(self, group, t0: float, t1: float, row_at) -> int:
+        """Step the event-aligned group from t0 to t1 (s), landing on every reported edge.
+
+        Returns the number of sub-steps. ``row_at(t)`` records a row at an edge (or None).
+        """
+        tol = self.cfg.tick * 1e-3
+        sources = self._sources
+        tn, n = t0, 0
+        while True:
+            te = min(val[i] for val, i in sources)
+            ts = te if tn + tol < te < t1 - tol else t1
+            h = ts - tn
+            for inst in group:
+                s = inst.do_step(inst.comp, tn, h, 1)
+                if s:
+                    self._check(s, inst, "fmi2DoStep")
+            n += 1
+            if ts == t1:
+                return n
+            tn = ts
+            self.t_sub = tn
+            for inst in group:
+                self._read(inst)
+            for inst in group:
+                self._set_inputs(inst)
+            if row_at:
+                row_at(tn)
+
     def run(self) -> dict:
         """Run to the stop time. Returns timing facts; raises FmuError on an FMU failure."""
         cfg = self.cfg
@@ -258,8 +313,7 @@ class Master:
             self._initialize()
             loop0 = _time.perf_counter()
             init_s = loop0 - wall0
-            order0 = _delay0_order([i for i in self.insts.values() if i.delay0], cfg)
-            rest = [i for i in self.insts.values() if not i.delay0]
+            order0, rest, group = self._plan_groups()
             insts = list(self.insts.values())
             events = list(cfg.events)
             ev = 0
@@ -269,15 +323,27 @@ class Master:
             stop = cfg.stop
             tick = cfg.tick
             t = 0
-            n_steps = 0
+            n_steps = n_sub = 0
             last_report = wall0
             progress = self.progress
             check = self._check
             write = self.recorder.write
+
+            def record(time_s):
+                row = [time_s]
+                for arr, idx in plan:
+                    if idx is None:
+                        row += arr[:]
+                    else:
+                        row += [arr[k] for k in idx]
+                write(row)
+
+            edge_rows = record if cfg.record_edges else None
             # hot loop: FMI calls through the raw ctypes functions, values in preallocated
             # arrays; a non-zero status (rare) goes to the checker
             while True:
                 self.t_ticks = t
+                self.t_sub = None
                 while ev < len(events) and events[ev].at == t:
                     e = events[ev]
                     self._set_value(self.insts[e.target[0]], e.target[1], e.value)
@@ -294,38 +360,32 @@ class Master:
                 if running:
                     for inst in order0:
                         if inst.next == t:
-                            self._step(inst, t)
+                            self._set_inputs(inst)
+                            s = inst.do_step(inst.comp, t * tick, inst.h, 1)
+                            if s:
+                                check(s, inst, "fmi2DoStep")
                             self._read(inst)
                             inst.next = t + inst.step
+                    for inst in rest:
+                        if inst.next == t:
+                            self._set_inputs(inst)
                 if t == rec_next:
-                    row = [t * tick]
-                    for arr, idx in plan:
-                        if idx is None:
-                            row += arr[:]
-                        else:
-                            row += [arr[k] for k in idx]
-                    write(row)
+                    record(t * tick)
                     rec_next += rec_step
                 if not running:
                     break
+                stepped_group = False
                 for inst in rest:
                     if inst.next == t:
-                        comp = inst.comp
-                        for sval, i, dval, j in inst.links:
-                            dval[j] = sval[i]
-                        # an FMU keeps its inputs until set again: set only what changed
-                        # (gates change once per sample at most, the plant steps 4x as often)
-                        for k, (f, vr, n, val, fname) in enumerate(inst.sets):
-                            cur = val[:]
-                            if cur != inst.last_set[k]:
-                                s = f(comp, vr, n, val)
-                                if s:
-                                    check(s, inst, fname)
-                                inst.last_set[k] = cur
-                        s = inst.do_step(comp, t * tick, inst.h, 1)
-                        if s:
-                            check(s, inst, "fmi2DoStep")
+                        if inst.grouped:
+                            stepped_group = True
+                        else:
+                            s = inst.do_step(inst.comp, t * tick, inst.h, 1)
+                            if s:
+                                check(s, inst, "fmi2DoStep")
                         inst.end = inst.next = t + inst.step
+                if stepped_group:
+                    n_sub += self._step_group(group, t * tick, group[0].end * tick, edge_rows)
                 t = rec_next if rec_next < stop else stop
                 for inst in insts:
                     if inst.next < t:
@@ -345,7 +405,8 @@ class Master:
             self.progress(1.0, _time.perf_counter() - wall0)
         end = _time.perf_counter()
         return {"wall_s": end - wall0, "init_wall_s": init_s, "loop_wall_s": end - loop0,
-                "master_steps": n_steps,
+                "master_steps": n_steps, "group_steps": n_sub,
+                "event_aligned": [i.name for i in group],
                 "record_step_s": rec_step * tick}
 
     def close(self):
@@ -388,15 +449,26 @@ def free_instance(fmu: FMU2Slave) -> None:
 
 
 def _is_controller(md) -> bool:
-    """By convention a controller declares a parameter ``Ts`` (its sample time)."""
-    return any(v.name == "Ts" and v.causality == "parameter" for v in md.modelVariables)
+    """By convention a controller declares a parameter ``Ts`` (its sample time); an FMU
+    exposing ``nextEventTime`` (a modulator) is not one, whatever its parameters."""
+    names = {v.name: v for v in md.modelVariables}
+    return ("Ts" in names and names["Ts"].causality == "parameter"
+            and not ("nextEventTime" in names and names["nextEventTime"].causality == "output"))
 
 
-def _delay0_order(insts: list[_Inst], cfg: Config) -> list[_Inst]:
-    """Delay-0 FMUs in dependency order among themselves (config order breaks ties/loops)."""
+def _feedthrough_order(insts: list[_Inst], cfg: Config) -> list[_Inst]:
+    """FMUs in an order where a feedthrough FMU's inputs are set (and its outputs re-read)
+    before the FMUs it feeds get theirs; config order otherwise, and to break loops."""
     names = [i.name for i in insts]
-    deps = {n: {c.src[0] for c in cfg.connections if c.dst[0] == n and c.src[0] in names and c.src[0] != n}
+    feed = {i.name for i in insts if i.feedthrough}
+    deps = {n: {c.src[0] for c in cfg.connections
+                if c.dst[0] == n and c.src[0] in feed and c.src[0] in names and c.src[0] != n}
             for n in names}
+    return _kahn(insts, deps)
+
+
+def _kahn(insts, deps):
+    names = [i.name for i in insts]
     out, done = [], set()
     while len(out) < len(names):
         ready = [n for n in names if n not in done and deps[n] <= done]
@@ -405,3 +477,11 @@ def _delay0_order(insts: list[_Inst], cfg: Config) -> list[_Inst]:
         done.add(n)
     by = {i.name: i for i in insts}
     return [by[n] for n in out]
+
+
+def _delay0_order(insts: list[_Inst], cfg: Config) -> list[_Inst]:
+    """Delay-0 FMUs in dependency order among themselves (config order breaks ties/loops)."""
+    names = [i.name for i in insts]
+    deps = {n: {c.src[0] for c in cfg.connections if c.dst[0] == n and c.src[0] in names and c.src[0] != n}
+            for n in names}
+    return _kahn(insts, deps)

@@ -18,6 +18,7 @@ import zipfile
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 from fmpy import read_model_description
 
 from cosim import figures
@@ -82,10 +83,9 @@ def check(cfg: Config, mds: dict) -> None:
             if not _type_ok(v, value):
                 raise ConfigError(f"{spec.name}.{name} is {v.type}, got {value!r}", f, key)
         md = mds[spec.name]
-        has_events = "nextEventTime" in vmaps[spec.name]
         if spec.delay is None and _is_controller(md):
             spec.delay = 1  # a digital controller's computation delay, unless the config says 0
-        if _is_controller(md) and not has_events:
+        if _is_controller(md):
             ts = spec.start.get("Ts", vmaps[spec.name]["Ts"].start)
             try:
                 ts_ticks = round(float(ts) / cfg.tick)
@@ -94,6 +94,7 @@ def check(cfg: Config, mds: dict) -> None:
             if ts_ticks != spec.step:
                 raise ConfigError(f"controller {spec.name!r} has Ts = {ts} s but its step is "
                                   f"{cfg.t(spec.step):g} s; they must agree", f, f"fmus[{i}].step")
+    _check_event_sources(cfg, mds, vmaps)
     for c in cfg.connections:
         src = lookup(*c.src, f"{c.key}.from")
         dst = lookup(*c.dst, f"{c.key}.to")
@@ -140,6 +141,29 @@ def check(cfg: Config, mds: dict) -> None:
         lookup(inst, var, key)
         if recorded is not None and (inst, var) not in recorded:
             raise ConfigError(f"{inst}.{var} is used by a metric but not recorded", f, key)
+
+
+def _check_event_sources(cfg: Config, mds: dict, vmaps: dict) -> None:
+    """FMUs exposing nextEventTime must run at the finest (non-controller) step, and every
+    FMU of that event-aligned group must accept a variable communication step."""
+    plain = [(i, s) for i, s in enumerate(cfg.fmus) if not _is_controller(mds[s.name]) and s.delay != 0]
+    sources = [(i, s) for i, s in plain if "nextEventTime" in vmaps[s.name]]
+    if not sources:
+        return
+    finest = min(s.step for _, s in plain)
+    for i, s in sources:
+        v = vmaps[s.name]["nextEventTime"]
+        if v.causality != "output" or v.type != "Real":
+            raise ConfigError(f"{s.name}.nextEventTime must be a Real output to align steps on it",
+                              cfg.file, f"fmus[{i}].fmu")
+        if s.step != finest:
+            raise ConfigError(f"{s.name} exposes nextEventTime, so it must run at the finest step "
+                              f"({cfg.t(finest):g} s), not {cfg.t(s.step):g} s", cfg.file, f"fmus[{i}].step")
+    for i, s in plain:
+        cs = mds[s.name].coSimulation
+        if s.step == finest and not cs.canHandleVariableCommunicationStepSize:
+            raise ConfigError(f"{s.name} is stepped to land on nextEventTime edges but its FMU "
+                              "cannot handle a variable communication step", cfg.file, f"fmus[{i}].fmu")
 
 
 def _versions() -> dict:
@@ -228,6 +252,13 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
         _write(out, info)
         raise error
     columns, data = read_csv(out / "results.csv")
+    grid = data
+    if cfg.record_edges and data.shape[0]:
+        # the figures need uniform samples: the record grid only, not the edge rows
+        step = info["record_step_s"]
+        k = data[:, 0] / step
+        grid = data[np.abs(k - np.round(k)) < 1e-6]
+    data = grid
     try:
         met = figures.compute(cfg.metrics, columns, data)
     except ValueError as e:  # e.g. a record shorter than the steady-state window

@@ -29,6 +29,8 @@ _SI = {
 
 #: Content hash of the cores this FMU carries; the builder writes it when it vendors this file.
 CORE_HASH = ""
+#: The package the builder vendored this FMU's cores into (written by the builder).
+PACKAGE = ""
 VERSION = "0.1.0"
 
 PYTHON_NOTE = ("Built with pythonfmu: needs CPython 3 with numpy and scipy at run time; C/C++ "
@@ -64,12 +66,12 @@ class CoreSlave(Fmi2Slave):
         pythonfmu puts every instance's resources folder first on ``sys.path`` and Python
         keeps the first ``plants`` it imported, so an FMU could silently run the installed
         package or another FMU's copy. The builder renames the vendored cores to a package
-        named after their content hash; a core from any other package is refused here.
+        named after this FMU build's content hash; a core from any other package is refused.
         """
         module = type(core).__module__
-        if CORE_HASH and not module.startswith(f"fcsmpc_{CORE_HASH[:12]}."):
+        if PACKAGE and not module.startswith(PACKAGE + "."):
             raise ImportError(f"{self.instance_name}: core {module} is not this FMU's vendored "
-                              f"copy fcsmpc_{CORE_HASH[:12]} (import rewrite missed?)")
+                              f"copy {PACKAGE} (import rewrite missed?)")
         self.core = core
         return core
 
@@ -87,12 +89,20 @@ class CoreSlave(Fmi2Slave):
                    description=description, getter=partial(getattr, obj, attr), setter=setter)
         self._register(var, unit)
 
-    def input(self, name, unit, description, start, kind=Real):
-        """An input stored as an attribute of the slave (read it in ``do_step``)."""
+    def input(self, name, unit, description, start, kind=Real, on_change=None):
+        """An input stored as an attribute of the slave (read it in ``do_step``).
+
+        ``on_change()`` runs after every set: for outputs that feed the input through.
+        """
         setattr(self, name, start)
+        setter = partial(setattr, self, name)
+        if on_change is not None:
+            def setter(v, name=name):
+                setattr(self, name, v)
+                on_change()
         var = kind(name, causality=Fmi2Causality.input, description=description,
                    variability=Fmi2Variability.discrete if kind is not Real else None,
-                   getter=partial(getattr, self, name), setter=partial(setattr, self, name))
+                   getter=partial(getattr, self, name), setter=setter)
         self._register(var, unit)
 
     def output(self, name, unit, description, getter, kind=Real, depends=()):

@@ -4,8 +4,11 @@ Every FMU carries its own copy of ``plants/``, ``controllers/`` and ``fmus/_slav
 (an exported FMU is self-contained). pythonfmu puts each instance's resources folder first
 on ``sys.path`` and Python keeps the first module of a name it imported, so copies named
 ``plants`` would silently stand in for each other and for the installed package. The
-builder therefore renames the copies to ``fcsmpc_<hash12>.plants`` etc., where the hash is
-over the original sources: two FMUs that share a package name share its content. Import
+builder therefore renames the copies to ``fcsmpc_<name>_<hash10>.plants`` etc., where the
+hash is over the original sources and the wrapper: the package belongs to one FMU build,
+and two FMUs that share a package name share its content. (A package shared by different
+FMUs would break when the folder it was first imported from is removed, as a master
+removes its extracted FMUs, and a later FMU needs a submodule not yet imported.) Import
 lines ``from plants...``/``from controllers...``/``from fmus...`` are rewritten; any other
 form of import of those packages is a build error. The slave module gets a unique name too
 (``<wrapper>_<hash8>``), because pythonfmu imports it by name (pythonfmu issues #213, #228).
@@ -36,6 +39,7 @@ VERSION = "0.1.0"
 BUILTIN = {
     "vsi_rl": "vsi_rl",
     "fcs_mpc": "fcs_mpc",
+    "pwm": "pwm",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")
@@ -91,8 +95,12 @@ def _rewrite(text: str, package: str, origin: Path) -> str:
     return _IMPORT.sub(lambda m: f"{m.group(1)}from {package}.{m.group(2)}{m.group(3)}", text)
 
 
-def _vendor(dest: Path, chash: str) -> str:
-    package = f"fcsmpc_{chash[:12]}"
+def package_name(name: str) -> str:
+    """The vendored package of built-in FMU ``name`` for the current sources."""
+    return f"fcsmpc_{name}_{build_hash(name)[:10]}"
+
+
+def _vendor(dest: Path, chash: str, package: str) -> str:
     pkg = dest / package
     for sub in _CORE_PACKAGES + ("fmus",):
         (pkg / sub).mkdir(parents=True)
@@ -101,9 +109,10 @@ def _vendor(dest: Path, chash: str) -> str:
     for src in _core_files():
         text = _rewrite(src.read_text(), package, src)
         if src.name == "_slave.py":
-            text, n = re.subn(r'^CORE_HASH = ""$', f'CORE_HASH = "{chash}"', text, flags=re.M)
-            if n != 1:
-                raise BuildError(f"{src}: expected one line 'CORE_HASH = \"\"'")
+            for key, value in (("CORE_HASH", chash), ("PACKAGE", package)):
+                text, n = re.subn(rf'^{key} = ""$', f'{key} = "{value}"', text, flags=re.M)
+                if n != 1:
+                    raise BuildError(f"{src}: expected one line '{key} = \"\"'")
         (pkg / src.relative_to(ROOT)).write_text(text)
     return package
 
@@ -137,7 +146,7 @@ def build(name: str, out: Path | None = None) -> Path:
         tmp = Path(tmp)
         src_dir = tmp / "src"
         src_dir.mkdir()
-        package = _vendor(src_dir, chash)
+        package = _vendor(src_dir, chash, package_name(name))
         wrapper = ROOT / "fmus" / f"{module}.py"
         script = src_dir / f"{module}_{bhash[:8]}.py"
         script.write_text(_rewrite(wrapper.read_text(), package, wrapper))

@@ -110,8 +110,10 @@ def test_all_fmus_together_in_one_process(built, probes):
     for k in range(20):
         for fmu, _ in opened:
             fmu.doStep(k * 1e-4, 1e-4)
-    for fmu, vr in opened:
-        values = fmu.getReal([vr[n] for n in vr if n in ("y", "ia", "ia_ref")])
+    for fmu, _ in opened:
+        md = read_model_description(fmu.unzipDirectory)
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        values = fmu.getReal(outs)
         assert values and all(math.isfinite(v) for v in values)
     for fmu, _ in opened:
         fmu.terminate()
@@ -155,7 +157,7 @@ def test_builder_staleness_and_atomic_output(tmp_path):
 def test_vendored_core_has_its_own_package(built):
     with zipfile.ZipFile(built["vsi_rl"]) as z:
         names = z.namelist()
-        pkg = f"fcsmpc_{builder.core_hash()[:12]}"
+        pkg = builder.package_name("vsi_rl")
         assert f"resources/{pkg}/plants/vsi_rl.py" in names
         src = z.read(f"resources/{pkg}/controllers/fcs_mpc.py").decode()
     assert "from plants." not in src and f"from {pkg}.plants." in src
@@ -173,7 +175,7 @@ def test_rewrite_refuses_other_import_forms():
 def test_bind_refuses_a_core_from_another_package(monkeypatch):
     from fmus import _slave
 
-    monkeypatch.setattr(_slave, "CORE_HASH", "0123456789abcdef")
+    monkeypatch.setattr(_slave, "PACKAGE", "fcsmpc_vsi_rl_0123456789")
 
     class Slave(_slave.CoreSlave):
         def step(self, t, h):
@@ -200,3 +202,17 @@ def test_cli_validate_inspect_build(built, probes, tmp_path, capsys):
     assert main(["build", "--out", str(tmp_path / "b"), "vsi_rl"]) == 0
     assert (tmp_path / "b" / "vsi_rl.fmu").is_file()
     assert main(["build", "nonesuch"]) == 2
+
+
+def test_fmus_instantiate_after_a_run_removed_its_extraction(built, tmp_path):
+    """A master removes the folders it extracted FMUs to; pythonfmu keeps the modules it
+    imported from there. Every FMU must still instantiate afterwards in the same process
+    (a sweep worker runs hundreds of points): each FMU build has a package of its own."""
+    from cosim import config, run
+
+    run.run(config.load("vsi-rl-fcs", ["stop_time=0.02"]), tmp_path / "r", plots=False)
+    for name, path in built.items():
+        fmu, _ = open_fmu(path, name=f"again_{name}")
+        fmu.doStep(0.0, 1e-4)
+        fmu.terminate()
+        free_instance(fmu)
