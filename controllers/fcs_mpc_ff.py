@@ -262,7 +262,8 @@ class FcsMpcFf:
     def validate(self):
         """Check the parameters and precompute the prediction coefficients.
 
-        Call after changing ``Ts``, ``R``, ``L``, ``Vdc`` or ``cost_with_zero``. The checks
+        Call after changing ``Ts``, ``R``, ``L`` or ``Vdc`` (``two_step`` and
+        ``cost_with_zero`` are read at each step; this only makes them bool). The checks
         and the coefficients ``a = 1 - R Ts/L``, ``b = Ts/L``, ``b V_j`` are those of
         :meth:`controllers.fcs_mpc.FcsMpc.validate`.
 

@@ -114,6 +114,18 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from cosim import plots
+
+    d = Path(args.run_dir)
+    for need in ("run.json", "results.csv"):
+        if not (d / need).is_file():
+            raise ConfigError(f"{d}: no {need} (expected a folder written by cosim run)")
+    for path in plots.redraw(d):
+        print(path)
+    return 0
+
+
 def _resolve_fmu(arg: str) -> Path:
     from fmus.builder import BUILTIN, ensure_built
 
@@ -190,6 +202,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("plot", help="redraw a run's plots from its saved results")
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("inspect", help="print an FMU's interface table")
     p.add_argument("fmu", help="an .fmu file or a built-in FMU name")
     p.set_defaults(func=cmd_inspect)

@@ -5,7 +5,13 @@ same instance, if recorded) with the reference, and the ``voltage`` below it, ov
 two fundamental periods (voltages are held over a step: drawn as steps, ending at each
 sample);
 ``spectrum.png``: its single-sided amplitude spectrum in % of the fundamental, harmonics
-2..50 shaded. Uses matplotlib's Agg backend (no screen needed).
+2..50 shaded;
+``gates.png``: the gate signals named by ``[plots] gates`` over the last ``[plots] window``
+seconds (default 4 samples of 100 us), drawn from every recorded row, edge rows included
+(a gate value holds from its row's time on).
+
+Uses matplotlib's Agg backend (no screen needed). :func:`redraw` draws them again from a
+run folder (``cosim plot RUN_DIR``).
 """
 from __future__ import annotations
 
@@ -31,10 +37,45 @@ def _siblings(name: str, columns: list[str]) -> list[str]:
     return [c for c in cands if c in columns]
 
 
-def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str = "") -> list[Path]:
-    if not spec or "current" not in spec or data.shape[0] < 4:
-        return []
+def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str = "",
+         plots: dict | None = None, all_rows: np.ndarray | None = None) -> list[Path]:
+    """Draw the plots of one run; ``data`` on the uniform record grid, ``all_rows`` with
+    the edge rows too (default: ``data``). Returns the files written."""
     out = Path(out)
+    paths = []
+    plots = plots or {}
+    if plots.get("gates"):
+        paths += _gates(out, plots, columns, data if all_rows is None else all_rows, title)
+    if not spec or "current" not in spec or data.shape[0] < 4:
+        return paths
+    return paths + _waveforms(out, spec, columns, data, title)
+
+
+def _gates(out, plots, columns, data, title):
+    col = {c: i for i, c in enumerate(columns)}
+    names = [g for g in plots["gates"] if g in col]
+    if not names or data.shape[0] < 2:
+        return []
+    t = data[:, 0]
+    window = float(plots.get("window", 4e-4))
+    shown = t >= t[-1] - window
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.1 * len(names) + 1.2), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        ax.step(t[shown] * 1e3, data[shown, col[name]], where="post", lw=1.0)
+        ax.set_ylim(-0.2, 1.2)
+        ax.set_yticks([0, 1])
+        ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(f"{title}: gate signals" if title else "gate signals")
+    axes[-1, 0].set_xlabel("time (ms)")
+    fig.tight_layout()
+    path = out / "gates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def _waveforms(out, spec, columns, data, title):
     col = {c: i for i, c in enumerate(columns)}
     t = data[:, 0]
     dt = m.sample_interval(t)
@@ -86,3 +127,19 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     return paths
+
+
+def redraw(run_dir: Path) -> list[Path]:
+    """Draw a finished run's plots again from its ``run.json`` and ``results.csv``."""
+    import json
+
+    from cosim.recorder import grid_rows, read_csv
+
+    run_dir = Path(run_dir)
+    info = json.loads((run_dir / "run.json").read_text())
+    columns, data = read_csv(run_dir / "results.csv")
+    cfg = info.get("config", {})
+    grid = grid_rows(data, info["record_step_s"]) if cfg.get("record", {}).get("edges") else data
+    title = info.get("scenario") or Path(info.get("config_file", "run")).stem
+    return draw(run_dir, cfg.get("metrics", {}), columns, grid, title=title,
+                plots=cfg.get("plots", {}), all_rows=data)

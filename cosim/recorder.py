@@ -51,3 +51,11 @@ def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
         columns = f.readline().strip().split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return columns, data
+
+
+def grid_rows(data: np.ndarray, step: float) -> np.ndarray:
+    """The rows on the uniform record grid (multiples of ``step``), without edge rows."""
+    if not data.shape[0]:
+        return data
+    k = data[:, 0] / step
+    return data[np.abs(k - np.round(k)) < 1e-6]

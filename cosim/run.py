@@ -18,14 +18,13 @@ import zipfile
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
 from fmpy import read_model_description
 
 from cosim import figures
 from cosim.config import Config
 from cosim.errors import ConfigError, CosimError, FmuError
 from cosim.master import Master, _is_controller, variable_map
-from cosim.recorder import CsvRecorder, read_csv
+from cosim.recorder import CsvRecorder, grid_rows, read_csv
 
 _SETTABLE_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
@@ -135,6 +134,15 @@ def check(cfg: Config, mds: dict) -> None:
         if cfg.record_step % finest:
             raise ConfigError(f"record step {cfg.t(cfg.record_step):g} s is not a multiple of the "
                               f"finest FMU step {cfg.t(finest):g} s", f, "record.step")
+    plots = cfg.raw.get("plots", {})
+    if not isinstance(plots, dict) or set(plots) - {"gates", "window"}:
+        raise ConfigError("expected a table with gates = [\"instance.variable\", ...] and window (s)",
+                          f, "plots")
+    for j, ref in enumerate(plots.get("gates", [])):
+        if not isinstance(ref, str) or "." not in ref or ref.split(".", 1)[0] not in vmaps:
+            raise ConfigError(f"expected 'instance.variable' of a known instance, got {ref!r}", f,
+                              f"plots.gates[{j}]")
+        lookup(*ref.split(".", 1), f"plots.gates[{j}]")
     for key, inst, var in figures.references(cfg.metrics, f):
         if inst not in vmaps:
             raise ConfigError(f"unknown instance {inst!r}", f, key)
@@ -252,13 +260,10 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
         _write(out, info)
         raise error
     columns, data = read_csv(out / "results.csv")
-    grid = data
-    if cfg.record_edges and data.shape[0]:
-        # the figures need uniform samples: the record grid only, not the edge rows
-        step = info["record_step_s"]
-        k = data[:, 0] / step
-        grid = data[np.abs(k - np.round(k)) < 1e-6]
-    data = grid
+    # the figures need uniform samples: the record grid only, not the edge rows
+    all_rows = data
+    if cfg.record_edges:
+        data = grid_rows(data, info["record_step_s"])
     try:
         met = figures.compute(cfg.metrics, columns, data)
     except ValueError as e:  # e.g. a record shorter than the steady-state window
@@ -271,8 +276,9 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
     if plots:
         from cosim import plots as p
         try:
-            info["plots"] = [str(x.name) for x in p.draw(out, cfg.metrics, columns, data,
-                                                                    title=cfg.scenario or Path(cfg.file).stem)]
+            drawn = p.draw(out, cfg.metrics, columns, data, title=cfg.scenario or Path(cfg.file).stem,
+                           plots=cfg.raw.get("plots", {}), all_rows=all_rows)
+            info["plots"] = [x.name for x in drawn]
         except Exception as e:  # a plot must never lose a finished run
             info["plots_error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
