@@ -7,13 +7,18 @@ The config's ``[metrics]`` table says which signals to use::
     periods = 5                      # steady-state window: the last N whole periods
     current = "plant.ia"             # -> thd_h50_pct, thd_full_pct, i1_A
     reference = "ctrl.ia_ref"        # with current -> es_rms_A, i1_err_pct, phase_err_deg
+    reference_sine = [10.0, 50.0, 0.0]  # optional: the continuous reference instead (below)
     voltage = "plant.van"            # -> thd_h50_v_pct, thd_full_v_pct
     turn_on_counters = ["plant.n_on_S1", ...]     # -> fsw_device_hz
     commutation_counters = ["plant.n_com_S1", ...]  # -> commutations_device_hz
 
 ``reference`` is whatever the recording holds: for our controllers the reference as the
-controller saw it, held over each sample (at Ts = 100 us the continuous sine gives an
-e_s about 1 % different). Every figure is over the same window, so THD, e_s and switching frequency describe the
+controller saw it, held over each sample. That staircase lags the sinusoid by half a
+sample, an error of up to 2 pi f1 Ts I_ref (0.31 A at 100 us, 10 A, 50 Hz): as large as
+the tracking error of a good controller. ``reference_sine = [amplitude, frequency,
+phase]`` gives the continuous reference ``A sin(2 pi f t + phase)`` instead, evaluated at
+the record times; the tracking figures then use it, and ``es_held_rms_A`` still reports
+the error against the recorded reference. Every figure is over the same window, so THD, e_s and switching frequency describe the
 same steady state. Keys end in their unit, as in every ``run.json``.
 """
 from __future__ import annotations
@@ -25,7 +30,7 @@ from cosim.errors import ConfigError
 
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
-KNOWN = {"f1", "periods", "max_harmonic", *SIGNALS, *COUNTERS}
+KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", *SIGNALS, *COUNTERS}
 
 
 def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
@@ -48,6 +53,11 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
         if not isinstance(r, str) or "." not in r:
             raise ConfigError(f"expected 'instance.variable', got {r!r}", file, key)
         refs.append((key, *r.split(".", 1)))
+    rs = spec.get("reference_sine")
+    if rs is not None and (not isinstance(rs, list) or len(rs) != 3
+                           or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rs)):
+        raise ConfigError(f"expected [amplitude, frequency_hz, phase_rad], got {rs!r}", file,
+                          "metrics.reference_sine")
     if spec and ("f1" not in spec or "periods" not in spec):
         raise ConfigError("expected f1 (Hz) and periods (whole fundamental periods)", file, "metrics")
     return refs
@@ -87,8 +97,13 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         put(["thd_h50_pct"], m.thd, i, dt, f1, H)
         put(["thd_full_pct"], m.thd_full, i, dt, f1)
         put(["i1_A"], lambda *a: abs(m.fundamental(*a)), i, dt, f1)
-        if "reference" in spec:
-            r = x("reference")
+        if "reference" in spec or "reference_sine" in spec:
+            r = held = x("reference") if "reference" in spec else None
+            if "reference_sine" in spec:
+                amp, freq, phase = spec["reference_sine"]
+                r = amp * np.sin(2 * np.pi * freq * t[w] + phase)
+                if held is not None:
+                    put(["es_held_rms_A"], m.rms_error, i, held)
             put(["es_rms_A"], m.rms_error, i, r)
             put(["i1_err_pct", "phase_err_deg"], m.magnitude_phase_error, i, r, dt, f1)
             if out.get("i1_A") == 0.0:  # no fundamental: a phase means nothing

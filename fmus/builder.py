@@ -39,6 +39,7 @@ VERSION = "0.1.0"
 BUILTIN = {
     "vsi_rl": "vsi_rl",
     "fcs_mpc": "fcs_mpc",
+    "fcs_mpc_ff": "fcs_mpc_ff",
     "pwm": "pwm",
 }
 

@@ -40,9 +40,8 @@ def test_classical_700us_never_leaves_the_zero_vector(tmp_path):
     The paper's 52.91 A exceeds what the load can carry (|i| <= 2 Vdc / 3 R = 34.7 A)."""
     m = run_ts(tmp_path, 700e-6)
     assert m["i1_A"] == 0.0 and m["fsw_device_hz"] == 0.0
-    # e_s is against the recorded reference, held over each 700 us sample: that staircase
-    # has the RMS of the sine to within 1e-4
-    assert m["es_rms_A"] == pytest.approx(10 / math.sqrt(2), rel=1e-4)
+    # e_s against the continuous sine over 5 whole periods: its RMS, 10/sqrt(2) A
+    assert m["es_rms_A"] == pytest.approx(10 / math.sqrt(2), rel=1e-9)
 
 
 def test_delay_compensation(tmp_path):
