@@ -131,7 +131,6 @@ from plants.params import check_range
 from plants.switching import TWO_LEVEL_STATES
 
 _SQRT3 = math.sqrt(3.0)
-_THIRD = 1.0 / 3.0
 
 
 def _sector_table():
@@ -195,6 +194,8 @@ def _degenerate(g0, ga, gb):
             return pab / D, p0b / D, p0a / D
     zeros = (g0 == 0.0, ga == 0.0, gb == 0.0)
     n = sum(zeros)
+    if n == 0:  # NaN costs (a NaN measurement): no fractions
+        return math.nan, math.nan, math.nan
     return tuple(1.0 / n if z else 0.0 for z in zeros)
 
 
@@ -375,6 +376,11 @@ class FcsMpcFf:
         tuple of 3 float
             Duty cycles (da, db, dc) of the legs for center-aligned PWM, also stored in
             :attr:`duties`.
+
+        Raises
+        ------
+        ValueError
+            For a non-finite measurement (the costs are then NaN); the outputs are unchanged.
         """
         ref = self.reference
         if self._f_pending is not None:
@@ -389,6 +395,9 @@ class FcsMpcFf:
             if costs[n] <= limit:
                 break
         d0, da, db, cost = sectors[n]
+        if not 0.0 <= d0 <= 1.0:  # NaN: a non-finite measurement or reference
+            raise ValueError(f"no duty cycles for i_abc = {tuple(i_abc)!r} at t = {t!r}: "
+                             f"the costs are not finite ({g!r})")
         ja, jb, x, y, z, ba_al, ba_be, bb_al, bb_be = self._sectors[n]
         half0 = 0.5 * d0
         duty = [half0, half0, half0]

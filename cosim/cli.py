@@ -114,6 +114,16 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from cosim import reproduce
+
+    out = Path(args.out) if args.out else Path("runs") / f"reproduce-{args.paper}"
+    rows = reproduce.reproduce(args.paper, out, progress=_eprint)
+    reproduce.print_table(rows)
+    print(f"table: {out / 'table.md'}  {out / 'table.csv'}")
+    return 0
+
+
 def cmd_plot(args) -> int:
     from cosim import plots
 
@@ -202,6 +212,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("reproduce", help="run a paper's cases and print our table beside the paper's")
+    p.add_argument("paper", help="paper key: 002")
+    p.add_argument("--out", help="output folder (default runs/reproduce-PAPER)")
+    p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("plot", help="redraw a run's plots from its saved results")
     p.add_argument("run_dir", metavar="RUN_DIR")
     p.set_defaults(func=cmd_plot)

@@ -1,0 +1,157 @@
+"""``cosim reproduce PAPER``: run a paper's cases and put our figures beside the paper's.
+
+Each paper is a list of cases (a scenario and its ``--set`` overrides) and, per case, the
+cells of the paper's tables: (quantity, unit, paper value, metric key). Every case runs
+as a full co-simulation with its own results folder under the output folder; then
+``table.csv`` (``quantity,case,unit,paper,ours``, one row per cell of the paper's tables,
+so a cell reported under two definitions gets two rows) and ``table.md`` (the same with
+ours/paper, and the notes that explain the divergences) are written.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cosim import config, run
+from cosim.errors import ConfigError
+
+
+@dataclass
+class Cell:
+    quantity: str
+    unit: str
+    paper: float | None          # None: the paper gives no value ("-")
+    metric: str                  # key in run.json's metrics
+    scale: float = 1.0           # ours = metrics[metric] * scale (e.g. Hz -> kHz)
+
+
+@dataclass
+class Case:
+    name: str
+    scenario: str
+    sets: list[str]
+    cells: list[Cell]
+
+
+@dataclass
+class Paper:
+    key: str
+    title: str
+    cases: list[Case]
+    notes: list[str] = field(default_factory=list)
+
+
+def _paper_002() -> Paper:
+    # 002, Table II (THD(i_a) %, THD(v_an) %, e_s A) and Table III (switching frequency)
+    table2 = {
+        "classical": {100: (8.07, 140.91, 0.75), 300: (22.18, 144.42, 2.1),
+                      500: (43.89, 166.15, 3.67), 700: (289.25, 285.60, 52.91)},
+        "fixed frequency": {100: (1.99, 151.03, 0.3), 300: (5.72, 154.57, 0.9),
+                            500: (9.10, 157.87, 1.5), 700: (11.63, 167.26, 2.3)},
+    }
+    table3 = {"classical": {100: 2.66, 300: 1.33, 500: 0.666, 700: None},
+              "fixed frequency": {100: 10.0, 300: 3.33, 500: 2.0, 700: 1.42}}
+    scenario = {"classical": "vsi-rl-fcs", "fixed frequency": "vsi-rl-ff"}
+    cases = []
+    for ctrl, rows in table2.items():
+        for ts_us, (thd_i, thd_v, es) in rows.items():
+            fsw = table3[ctrl][ts_us]
+            cells = [
+                Cell("THD(i_a), harmonics 2..50", "%", thd_i, "thd_h50_pct"),
+                Cell("THD(i_a), full band", "%", thd_i, "thd_full_pct"),
+                Cell("THD(v_an), harmonics 2..50", "%", thd_v, "thd_h50_v_pct"),
+                Cell("THD(v_an), full band", "%", thd_v, "thd_full_v_pct"),
+                Cell("e_s", "A", es, "es_rms_A"),
+                Cell("f_sw, turn-ons per switch", "kHz", fsw, "fsw_device_hz", 1e-3),
+                Cell("f_sw, commutations per switch", "kHz", fsw, "commutations_device_hz", 1e-3),
+            ]
+            cases.append(Case(f"{ctrl}, Ts = {ts_us} us", scenario[ctrl], [f"Ts={ts_us}e-6"], cells))
+    notes = [
+        "Set-up: Vdc = 520 V, R = 10 ohm, L = 10 mH, 10 A peak at 50 Hz, no computation delay "
+        "(as the paper); plant, PWM and recording on a 25 us grid, PWM edges landed on exactly; "
+        "figures over the last 5 of 10 periods (0.1-0.2 s). e_s is against the continuous "
+        "reference sine.",
+        "THD: the paper does not say over which band. We give harmonics 2..50 and the full band "
+        "up to the recording's Nyquist (20 kHz); the same paper value stands beside both.",
+        "f_sw: the paper does not define it either. Its fixed-frequency values are 1/Ts: one "
+        "turn-on per switch per period. Its classical 100 us value (2.66 kHz) is close to our "
+        "commutations (every on and off) per switch, not to our turn-ons: the paper seems to "
+        "count the two controllers differently. Both definitions are given.",
+        "Classical at 700 us: the Euler model (eq. 11) predicts a jump of Ts/L * 2/3 Vdc = 24 A "
+        "per sample for any active vector against a 10 A reference, so from rest every active "
+        "vector costs more than a zero vector: the controller never leaves V0, the current stays "
+        "at zero, e_s is the reference RMS (7.07 A) and THD is undefined. The paper's e_s of "
+        "52.91 A exceeds what this load can carry at all (|i| <= 2 Vdc / 3R = 34.7 A).",
+        "THD(v_an): the load phase voltage of a two-level inverter is a multilevel pulse train "
+        "whose distortion sits around the switching frequency and its multiples, so its THD is "
+        "mostly a matter of the band. Classical: the paper's 141-166 % lie between our 2..50 and "
+        "full-band (20 kHz) values. Fixed frequency: our full band to 20 kHz gives 124-141 %, "
+        "below the paper's 151-167 %; with a 5 us grid (100 kHz band) the 100 us case gives "
+        "179 % (cosim run vsi-rl-ff --set plant_step=5e-6): the paper's band is not stated.",
+        "Fixed frequency: our fundamental current exceeds the reference by 4 % at 100 us and by "
+        "27 % at 700 us (i1_err_pct in each run.json): eq. 13-14 weigh the vectors by the inverse "
+        "of their cost, not by the volt-seconds the reference needs, which leaves a steady-state "
+        "error that grows with Ts, as the paper itself observes for 300 us and above.",
+    ]
+    return Paper("002", "Rojas et al., predictive control techniques in a VSI (paper 002), Tables II-III",
+                 cases, notes)
+
+
+PAPERS = {"002": _paper_002}
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    return f"{v:.4g}"
+
+
+def reproduce(key: str, out: Path, progress=None) -> list[dict]:
+    """Run every case of paper ``key`` into ``out``; write table.csv/table.md; return rows."""
+    if key not in PAPERS:
+        raise ConfigError(f"unknown paper {key!r}; expected one of {', '.join(PAPERS)}")
+    paper = PAPERS[key]()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n, case in enumerate(paper.cases, 1):
+        if progress:
+            progress(f"[{n}/{len(paper.cases)}] {case.name}: {case.scenario} {' '.join(case.sets)}")
+        cfg = config.load(case.scenario, case.sets)
+        folder = out / case.name.replace(", ", "_").replace(" = ", "").replace(" ", "_")
+        metrics = run.run(cfg, folder)["metrics"]
+        for c in case.cells:
+            v = metrics.get(c.metric)
+            rows.append({"quantity": c.quantity, "case": case.name, "unit": c.unit, "paper": c.paper,
+                         "ours": None if v is None else v * c.scale})
+    _write(out, paper, rows)
+    return rows
+
+
+def _write(out: Path, paper: Paper, rows: list[dict]) -> None:
+    with open(out / "table.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["quantity", "case", "unit", "paper", "ours"])
+        for r in rows:
+            w.writerow([r["quantity"], r["case"], r["unit"], _fmt(r["paper"]), _fmt(r["ours"])])
+    lines = [f"# {paper.title}", "", "| quantity | case | unit | paper | ours | ours/paper |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        ratio = (f"{r['ours'] / r['paper']:.2f}" if r["paper"] and r["ours"] is not None else "")
+        lines.append(f"| {r['quantity']} | {r['case']} | {r['unit']} | {_fmt(r['paper'])} | "
+                     f"{_fmt(r['ours'])} | {ratio} |")
+    lines += ["", "## Notes", ""] + [f"- {n}" for n in paper.notes] + [""]
+    (out / "table.md").write_text("\n".join(lines))
+
+
+def print_table(rows: list[dict], stream=None) -> None:
+    stream = stream or sys.stdout
+    w = max(len(r["quantity"]) for r in rows)
+    wc = max(len(r["case"]) for r in rows)
+    print(f"{'quantity':{w}s}  {'case':{wc}s}  {'unit':4s}  {'paper':>8s}  {'ours':>8s}", file=stream)
+    for r in rows:
+        print(f"{r['quantity']:{w}s}  {r['case']:{wc}s}  {r['unit']:4s}  {_fmt(r['paper']):>8s}  "
+              f"{_fmt(r['ours']):>8s}", file=stream)

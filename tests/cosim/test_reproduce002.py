@@ -1,0 +1,52 @@
+"""`cosim reproduce 002`: both controllers at Ts = 100..700 us, our Table II/III beside
+the paper's (002, Tables II-III), with the issue's checks on the fixed-frequency
+controller."""
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from cosim import reproduce
+
+TS_US = (100, 300, 500, 700)
+PAPER_FF_ES = {100: 0.3, 300: 0.9, 500: 1.5, 700: 2.3}  # 002, Table II, fixed frequency
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep002")
+    rows = reproduce.reproduce("002", out)
+    return out, {(r["quantity"], r["case"]): r for r in rows}
+
+
+def ours(table, quantity, ctrl, ts):
+    return table[1][(quantity, f"{ctrl}, Ts = {ts} us")]["ours"]
+
+
+def test_files_one_row_per_cell_and_definition(table):
+    out, rows = table
+    with open(out / "table.csv") as f:
+        data = list(csv.reader(f))
+    assert data[0] == ["quantity", "case", "unit", "paper", "ours"]
+    assert len(data) == 1 + 2 * 4 * 7  # 2 controllers x 4 Ts x 7 cells (THD twice: 2 bands)
+    md = (out / "table.md").read_text()
+    assert "## Notes" in md and "700 us" in md
+
+
+@pytest.mark.parametrize("ts", TS_US)
+def test_fixed_frequency_switches_at_one_over_ts(table, ts):
+    # f_sw from the plant's turn-on counters = 1/Ts within 0.5 % (002, Table III)
+    assert ours(table, "f_sw, turn-ons per switch", "fixed frequency", ts) == pytest.approx(1e3 / ts, rel=5e-3)
+
+
+@pytest.mark.parametrize("ts", (100, 300, 500))
+def test_fixed_frequency_thd_below_classical(table, ts):
+    for band in ("harmonics 2..50", "full band"):
+        q = f"THD(i_a), {band}"
+        assert ours(table, q, "fixed frequency", ts) < ours(table, q, "classical", ts)
+
+
+@pytest.mark.parametrize("ts", TS_US)
+def test_fixed_frequency_es_within_25_pct(table, ts):
+    assert ours(table, "e_s", "fixed frequency", ts) == pytest.approx(PAPER_FF_ES[ts], rel=0.25)
