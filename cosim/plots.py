@@ -114,12 +114,17 @@ def _waveforms(out, spec, columns, data, title):
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.axvspan(2 * spec["f1"], 50 * spec["f1"], color="tab:orange", alpha=0.12,
                label="harmonics 2..50 (thd_h50)")
-    ax.semilogy(f[1:], np.maximum(100 * a[1:] / a1, 1e-4), lw=0.8)
+    if a1 > 0:
+        ax.semilogy(f[1:], np.maximum(100 * a[1:] / a1, 1e-4), lw=0.8)
+        ax.set_ylabel(f"amplitude (% of fundamental {a1:.3g})")
+        ax.set_title(f"spectrum of {spec['current']}: THD(2..50) {m.thd(x, dt, spec['f1']):.2f} %, "
+                     f"full band {m.thd_full(x, dt, spec['f1']):.2f} %")
+        ax.set_ylim(1e-3, 200)
+    else:  # no fundamental (a controller that never switched): absolute amplitudes, no THD
+        ax.semilogy(f[1:], np.maximum(a[1:], 1e-9), lw=0.8)
+        ax.set_ylabel("amplitude (A)")
+        ax.set_title(f"spectrum of {spec['current']}: no fundamental, THD undefined")
     ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel(f"amplitude (% of fundamental {a1:.3g})")
-    ax.set_title(f"spectrum of {spec['current']}: THD(2..50) {m.thd(x, dt, spec['f1']):.2f} %, "
-                 f"full band {m.thd_full(x, dt, spec['f1']):.2f} %")
-    ax.set_ylim(1e-3, 200)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
