@@ -5,6 +5,7 @@ A config (one file per experiment; built-in scenarios live in ``cosim/scenarios/
     description = "..."
     stop_time = 0.1              # s
     tick = 1e-9                  # s, the master's time quantum (default 1 ns)
+    align_events = true          # land fine-rate steps on nextEventTime edges (default)
 
     [variables]                  # scenario variables, overridable with --set NAME=VALUE
     Ts = 100e-6
@@ -56,8 +57,8 @@ from cosim.errors import ConfigError
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 DEFAULT_TICK = 1e-9
-_KNOWN_TOP = {"description", "stop_time", "tick", "variables", "fmus", "connections", "events",
-              "record", "metrics", "plots"}
+_KNOWN_TOP = {"description", "stop_time", "tick", "align_events", "variables", "fmus",
+              "connections", "events", "record", "metrics", "plots"}
 _KNOWN_FMU = {"name", "fmu", "step", "delay", "start"}
 
 
@@ -101,6 +102,7 @@ class Config:
     record: list[tuple[str, str]] | None
     metrics: dict
     record_edges: bool = False
+    align_events: bool = True
     scenario: str | None = None
 
     def fmu(self, name: str) -> FmuSpec:
@@ -336,6 +338,9 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
     record = None
     if "variables" in rec:
         record = [ref(v, f"record.variables[{i}]") for i, v in enumerate(rec["variables"])]
+    align = body.get("align_events", True)
+    if not isinstance(align, bool):
+        raise ConfigError(f"expected true or false, got {align!r}", file, "align_events")
     edges = rec.get("edges", False)
     if not isinstance(edges, bool):
         raise ConfigError(f"expected true or false, got {edges!r}", file, "record.edges")
@@ -345,7 +350,8 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
     metrics = body.get("metrics", {})
     return Config(file=file, raw=resolved, variables=variables, stop=stop, tick=tick, fmus=fmus,
                   connections=connections, events=events, record_step=record_step,
-                  record=record, metrics=metrics, record_edges=edges)
+                  record=record, metrics=metrics, record_edges=edges,
+                  align_events=align)
 
 
 def _resolve_paths(fmus: list[FmuSpec], file: str, base: Path) -> None:

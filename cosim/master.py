@@ -69,6 +69,8 @@ class _Inst:
     failed: int = 0                             # worst status returned (0 = none)
     feedthrough: bool = False                   # some output depends on inputs (re-read after set)
     grouped: bool = False                       # in the event-aligned group
+    targets: list = field(default_factory=list) # FMUs this one's outputs feed
+    always_read: bool = False                   # read at every step end (events, feedthrough)
 
 
 class Logbook:
@@ -251,12 +253,22 @@ class Master:
         rest = _feedthrough_order([i for i in self.insts.values() if not i.delay0], cfg)
         sources = [i for i in rest if "nextEventTime" in i.outs.get("Real", (0, 0, 0, []))[3]]
         group = []
-        if sources:
+        if sources and cfg.align_events:
             finest = min(i.step for i in rest if not _is_controller(i.md))
             group = [i for i in rest if i.step == finest and not _is_controller(i.md)]
             for i in group:
                 i.grouped = True
         self._sources = [(i.outs["Real"][1], i.outs["Real"][3].index("nextEventTime")) for i in sources]
+        # between grid points only the event sources and the members feeding other members
+        # need their outputs read (the rest is read at the grid point that ends the step)
+        names = {i.name for i in group}
+        feeders = {c.src[0] for c in cfg.connections if c.dst[0] in names}
+        self._sub_readers = [i for i in group if i in sources or i.name in feeders]
+        # whom each FMU feeds: its outputs are read at the end of a step only when one of
+        # them steps (or a row is recorded) before the FMU's outputs change again
+        for i in self.insts.values():
+            i.targets = [self.insts[n] for n in sorted({c.dst[0] for c in cfg.connections if c.src[0] == i.name})]
+            i.always_read = i in sources or i.feedthrough
         return order0, rest, group
 
     def _set_inputs(self, inst):
@@ -265,6 +277,7 @@ class Master:
             dval[j] = sval[i]
         # an FMU keeps its inputs until set again: set only what changed
         # (gates change once per sample at most, the plant steps several times per sample)
+        changed = False
         for k, (f, vr, n, val, fname) in enumerate(inst.sets):
             cur = val[:]
             if cur != inst.last_set[k]:
@@ -272,7 +285,8 @@ class Master:
                 if s:
                     self._check(s, inst, fname)
                 inst.last_set[k] = cur
-        if inst.feedthrough:
+                changed = True
+        if changed and inst.feedthrough:
             self._read(inst)
 
     def _step_group(self, group, t0: float, t1: float, row_at) -> int:
@@ -296,10 +310,11 @@ class Master:
                 return n
             tn = ts
             self.t_sub = tn
-            for inst in group:
+            for inst in (group if row_at else self._sub_readers):
                 self._read(inst)
             for inst in group:
-                self._set_inputs(inst)
+                if inst.links:
+                    self._set_inputs(inst)
             if row_at:
                 row_at(tn)
 
@@ -350,12 +365,18 @@ class Master:
                     ev += 1
                 for inst in insts:
                     if inst.end == t:
+                        inst.end = None
+                        # lazy: skip the read when nothing uses these outputs before they
+                        # change again (no record row, no target stepping in between)
+                        horizon = t + inst.step
+                        if not (rec_next < horizon or inst.always_read
+                                or any(tg.next < horizon for tg in inst.targets)):
+                            continue
                         comp = inst.comp
                         for f, vr, n, val, fname in inst.gets:
                             s = f(comp, vr, n, val)
                             if s:
                                 check(s, inst, fname)
-                        inst.end = None
                 running = t < stop
                 if running:
                     for inst in order0:

@@ -156,7 +156,7 @@ def _check_event_sources(cfg: Config, mds: dict, vmaps: dict) -> None:
     FMU of that event-aligned group must accept a variable communication step."""
     plain = [(i, s) for i, s in enumerate(cfg.fmus) if not _is_controller(mds[s.name]) and s.delay != 0]
     sources = [(i, s) for i, s in plain if "nextEventTime" in vmaps[s.name]]
-    if not sources:
+    if not sources or not cfg.align_events:
         return
     finest = min(s.step for _, s in plain)
     for i, s in sources:

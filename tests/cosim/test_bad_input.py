@@ -12,6 +12,7 @@ from cosim.cli import main
 from cosim.config import SCENARIO_DIR
 
 BASE = (SCENARIO_DIR / "vsi-rl-fcs.toml").read_text()
+FMU_LINE = BASE.splitlines().index('fmu = "vsi_rl"') + 1  # where the syntax case breaks the file
 
 
 @pytest.fixture
@@ -46,7 +47,7 @@ def one_line(err: str) -> str:
 
 CASES = [
     # (id, transform of the base config, expected key, expected words)
-    ("toml-syntax", lambda s: s.replace('fmu = "vsi_rl"', 'fmu = "vsi_rl'), None, ["TOML syntax", "line 15"]),
+    ("toml-syntax", lambda s: s.replace('fmu = "vsi_rl"', 'fmu = "vsi_rl'), None, ["TOML syntax", f"line {FMU_LINE}"]),
     ("unknown-fmu", lambda s: s.replace('fmu = "vsi_rl"', 'fmu = "no_such.fmu"'), "fmus[0].fmu", ["FMU not found"]),
     ("unknown-instance", lambda s: s.replace('from = "ctrl.Sa"', 'from = "ctl.Sa"'), "connections[0].from",
      ["unknown instance 'ctl'"]),
