@@ -63,6 +63,7 @@ class _Inst:
     ins: dict = field(default_factory=dict)
     links: list = field(default_factory=list)   # (src value array, i, dst value array, j)
     gets: list = field(default_factory=list)
+    gets_linked: list = field(default_factory=list)  # the connected outputs only
     sets: list = field(default_factory=list)
     last_set: list = field(default_factory=list)  # per entry of sets: values last set
     do_step: object = None
@@ -71,6 +72,7 @@ class _Inst:
     grouped: bool = False                       # in the event-aligned group
     targets: list = field(default_factory=list) # FMUs this one's outputs feed
     always_read: bool = False                   # read at every step end (events, feedthrough)
+    dirty: bool = True                          # a source was read since the inputs were set
 
 
 class Logbook:
@@ -155,9 +157,18 @@ class Master:
         for inst in self.insts.values():
             vmap = variable_map(inst.md)
             outs = [v for v in inst.md.modelVariables if v.causality == "output" and v.type in _TYPES]
+            linked = {c.src[1] for c in cfg.connections if c.src[0] == inst.name} | {"nextEventTime"}
             for typ, batch in _batches(outs):
                 inst.outs[typ] = batch
-                inst.gets.append((inst.fmu._functions[f"fmi2Get{typ}"], batch[0], batch[2], batch[1], f"fmi2Get{typ}"))
+                get = inst.fmu._functions[f"fmi2Get{typ}"]
+                inst.gets.append((get, batch[0], batch[2], batch[1], f"fmi2Get{typ}"))
+                # the connected outputs alone, for reads no result row needs: values land in
+                # a small array and are scattered into the full one
+                idx = [k for k, n in enumerate(batch[3]) if n in linked]
+                if idx:
+                    vr = (ctypes.c_uint * len(idx))(*[batch[0][k] for k in idx])
+                    inst.gets_linked.append((get, vr, len(idx), (_CTYPE[typ] * len(idx))(), batch[1],
+                                             tuple(enumerate(idx)), f"fmi2Get{typ}"))
             for typ, batch in _batches([vmap[c.dst[1]] for c in driven[inst.name]]):
                 inst.ins[typ] = batch
                 inst.sets.append((inst.fmu._functions[f"fmi2Set{typ}"], batch[0], batch[2], batch[1], f"fmi2Set{typ}"))
@@ -199,12 +210,23 @@ class Master:
                 out[v.name] = bool(val[0]) if v.type == "Boolean" else val[0]
         return out
 
-    def _read(self, inst):
+    def _read(self, inst, full=True):
+        """Read ``inst``'s outputs: all of them, or (``full=False``) the connected ones."""
         comp = inst.comp
-        for f, vr, n, val, fname in inst.gets:
-            s = f(comp, vr, n, val)
-            if s:
-                self._check(s, inst, fname)
+        if full:
+            for f, vr, n, val, fname in inst.gets:
+                s = f(comp, vr, n, val)
+                if s:
+                    self._check(s, inst, fname)
+        else:
+            for f, vr, n, val, full_val, scatter, fname in inst.gets_linked:
+                s = f(comp, vr, n, val)
+                if s:
+                    self._check(s, inst, fname)
+                for j, k in scatter:
+                    full_val[k] = val[j]
+        for tg in inst.targets:  # new values: the FMUs fed by this one must look again
+            tg.dirty = True
 
     # -- the run -------------------------------------------------------------------------
     def _record_refs(self):
@@ -272,6 +294,11 @@ class Master:
         return order0, rest, group
 
     def _set_inputs(self, inst):
+        """Copy connected values into ``inst``'s inputs and set those that changed.
+
+        Only called when a source of ``inst`` was read since (``inst.dirty``).
+        """
+        inst.dirty = False
         comp = inst.comp
         for sval, i, dval, j in inst.links:
             dval[j] = sval[i]
@@ -296,9 +323,11 @@ class Master:
         """
         tol = self.cfg.tick * 1e-3
         sources = self._sources
+        single = len(sources) == 1
+        src_val, src_i = sources[0]
         tn, n = t0, 0
         while True:
-            te = min(val[i] for val, i in sources)
+            te = src_val[src_i] if single else min(val[i] for val, i in sources)
             ts = te if tn + tol < te < t1 - tol else t1
             h = ts - tn
             for inst in group:
@@ -310,10 +339,14 @@ class Master:
                 return n
             tn = ts
             self.t_sub = tn
-            for inst in (group if row_at else self._sub_readers):
-                self._read(inst)
+            if row_at:
+                for inst in group:
+                    self._read(inst)
+            else:
+                for inst in self._sub_readers:
+                    self._read(inst, full=False)
             for inst in group:
-                if inst.links:
+                if inst.dirty:
                     self._set_inputs(inst)
             if row_at:
                 row_at(tn)
@@ -354,11 +387,12 @@ class Master:
                 write(row)
 
             edge_rows = record if cfg.record_edges else None
+            lone = sorted((i for i in rest if not i.grouped and not i.always_read), key=lambda i: i.step)
+            n_fast = 0
             # hot loop: FMI calls through the raw ctypes functions, values in preallocated
             # arrays; a non-zero status (rare) goes to the checker
             while True:
                 self.t_ticks = t
-                self.t_sub = None
                 while ev < len(events) and events[ev].at == t:
                     e = events[ev]
                     self._set_value(self.insts[e.target[0]], e.target[1], e.value)
@@ -369,26 +403,29 @@ class Master:
                         # lazy: skip the read when nothing uses these outputs before they
                         # change again (no record row, no target stepping in between)
                         horizon = t + inst.step
-                        if not (rec_next < horizon or inst.always_read
-                                or any(tg.next < horizon for tg in inst.targets)):
+                        if rec_next < horizon:  # a result row holds these values
+                            self._read(inst)
                             continue
-                        comp = inst.comp
-                        for f, vr, n, val, fname in inst.gets:
-                            s = f(comp, vr, n, val)
-                            if s:
-                                check(s, inst, fname)
+                        if not inst.always_read:
+                            for tg in inst.targets:
+                                if tg.next < horizon:
+                                    break
+                            else:
+                                continue
+                        self._read(inst, full=False)
                 running = t < stop
                 if running:
                     for inst in order0:
                         if inst.next == t:
-                            self._set_inputs(inst)
+                            if inst.dirty:
+                                self._set_inputs(inst)
                             s = inst.do_step(inst.comp, t * tick, inst.h, 1)
                             if s:
                                 check(s, inst, "fmi2DoStep")
-                            self._read(inst)
                             inst.next = t + inst.step
+                            self._read(inst, full=rec_next < inst.next)
                     for inst in rest:
-                        if inst.next == t:
+                        if inst.next == t and inst.dirty:
                             self._set_inputs(inst)
                 if t == rec_next:
                     record(t * tick)
@@ -407,12 +444,41 @@ class Master:
                         inst.end = inst.next = t + inst.step
                 if stepped_group:
                     n_sub += self._step_group(group, t * tick, group[0].end * tick, edge_rows)
+                    self.t_sub = None
                 t = rec_next if rec_next < stop else stop
                 for inst in insts:
                     if inst.next < t:
                         t = inst.next
                 if ev < len(events) and events[ev].at < t:
                     t = events[ev].at
+                # fast path: a lone FMU stepping on its own (a plant between two samples of
+                # its controller) whose outputs nobody reads before its next steps, with no
+                # row, event or other FMU due: step it without the general bookkeeping
+                for x in lone:
+                    if x.end == t and x.next == t and not x.dirty:
+                        lim = stop if stop < rec_next else rec_next
+                        if ev < len(events) and events[ev].at < lim:
+                            lim = events[ev].at
+                        for i in insts:
+                            if i is not x and i.next < lim:
+                                lim = i.next
+                        cut = rec_next
+                        for tg in x.targets:
+                            if tg.next < cut:
+                                cut = tg.next
+                        xs = x.step
+                        if cut > lim:
+                            cut = lim
+                        comp, do_step, h = x.comp, x.do_step, x.h
+                        while t + xs <= cut and t < lim:
+                            s = do_step(comp, t * tick, h, 1)
+                            if s:
+                                self.t_ticks = t
+                                check(s, x, "fmi2DoStep")
+                            t += xs
+                            n_fast += 1
+                        x.end = x.next = t
+                        break
                 n_steps += 1
                 if progress and not n_steps & 1023:
                     now = _time.perf_counter()
@@ -426,7 +492,7 @@ class Master:
             self.progress(1.0, _time.perf_counter() - wall0)
         end = _time.perf_counter()
         return {"wall_s": end - wall0, "init_wall_s": init_s, "loop_wall_s": end - loop0,
-                "master_steps": n_steps, "group_steps": n_sub,
+                "master_steps": n_steps, "group_steps": n_sub, "fast_steps": n_fast,
                 "event_aligned": [i.name for i in group],
                 "record_step_s": rec_step * tick}
 
