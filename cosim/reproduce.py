@@ -79,7 +79,9 @@ def _paper_002() -> Paper:
         "f_sw: the paper does not define it either. Its fixed-frequency values are 1/Ts: one "
         "turn-on per switch per period. Its classical 100 us value (2.66 kHz) is close to our "
         "commutations (every on and off) per switch, not to our turn-ons: the paper seems to "
-        "count the two controllers differently. Both definitions are given.",
+        "count the two controllers differently. Both definitions are given. Its classical "
+        "300 and 500 us values are exactly 2.66/2 and 2.66/4 kHz; our commutations per switch "
+        "there are 0.83 and 0.37 kHz.",
         "Classical at 700 us: the Euler model (eq. 11) predicts a jump of Ts/L * 2/3 Vdc = 24 A "
         "per sample for any active vector against a 10 A reference, so from rest every active "
         "vector costs more than a zero vector: the controller never leaves V0, the current stays "
@@ -94,7 +96,10 @@ def _paper_002() -> Paper:
         "Fixed frequency: our fundamental current exceeds the reference by 4 % at 100 us and by "
         "27 % at 700 us (i1_err_pct in each run.json): eq. 13-14 weigh the vectors by the inverse "
         "of their cost, not by the volt-seconds the reference needs, which leaves a steady-state "
-        "error that grows with Ts, as the paper itself observes for 300 us and above.",
+        "error that grows with Ts, as the paper itself observes for 300 us and above. Part of "
+        "it is the Euler prediction (eq. 11): 1 - R Ts/L = 0.3 at 700 us against exp(-R Ts/L) = "
+        "0.50; with the exact discretisation the same controller gives e_s = 0.34/0.95/1.36/"
+        "1.94 A (a core-level check, not a scenario).",
     ]
     return Paper("002", "Rojas et al., predictive control techniques in a VSI (paper 002), Tables II-III",
                  cases, notes)
