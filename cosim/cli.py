@@ -114,11 +114,37 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from cosim import sweep
+
+    if not args.grid and not args.zip:
+        raise ConfigError("expected at least one --grid or --zip axis", key="--grid")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers expects a number >= 1, got {args.workers}", key="--workers")
+    points = sweep.grid_points(args.config, args.grid, args.zip)
+    name = config_name(args.config)
+    out = Path(args.out) if args.out else Path("runs") / f"sweep-{name}"
+    print(f"sweep of {name}: {len(points)} points -> {out}", file=sys.stderr)
+    rows = sweep.run_points(points, out, workers=args.workers, scheduler=args.scheduler, plots=args.plots)
+    failed = [r for r in rows if r["status"] != "ok"]
+    for r in failed:
+        print(f"failed: {r['point']}: {r['error']}", file=sys.stderr)
+    print(f"table: {out / 'sweep.csv'} ({len(rows)} points, {len(failed)} failed)")
+    return 1 if failed else 0
+
+
+def config_name(target: str) -> str:
+    from cosim import config
+
+    path, scenario = config.locate(target)
+    return scenario or path.stem
+
+
 def cmd_reproduce(args) -> int:
     from cosim import reproduce
 
     out = Path(args.out) if args.out else Path("runs") / f"reproduce-{args.paper}"
-    rows = reproduce.reproduce(args.paper, out, progress=_eprint)
+    rows = reproduce.reproduce(args.paper, out, workers=args.workers, scheduler=args.scheduler)
     reproduce.print_table(rows)
     print(f"table: {out / 'table.md'}  {out / 'table.csv'}")
     return 0
@@ -212,9 +238,22 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("sweep", help="run a grid of co-simulations on Dask, one table of all")
+    p.add_argument("config", metavar="CONFIG|SCENARIO")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="an axis of the Cartesian product (a scenario variable or instance.variable)")
+    p.add_argument("--zip", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="axes that vary together (same number of values)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", help="output folder (default runs/sweep-NAME)")
+    p.add_argument("--plots", action="store_true", help="draw each point's plots too")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("reproduce", help="run a paper's cases and print our table beside the paper's")
     p.add_argument("paper", help="paper key: 002")
     p.add_argument("--out", help="output folder (default runs/reproduce-PAPER)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
     p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("plot", help="redraw a run's plots from its saved results")
     p.add_argument("run_dir", metavar="RUN_DIR")

@@ -25,6 +25,11 @@ class FmuError(CosimError):
         self.instance, self.function, self.time, self.status, self.log = instance, function, time, status, log
         label = {2: "discard", 3: "error", 4: "fatal"}.get(status, str(status))
         text = f"instance {instance!r}: {function} returned {label} at t = {time:.9g} s"
+        # the first line also says why, when the FMU logged an error: the cause, usually
+        cause = next((m.split("] ", 1)[1].splitlines()[0] for m in log
+                      if m.startswith(("[error]", "[fatal]")) and "] " in m), None)
+        if cause:
+            text += f": {cause}"
         if log:
             text += "\n  FMU log:\n" + "\n".join("    " + line for m in log for line in m.splitlines())
         super().__init__(text)

@@ -1,8 +1,9 @@
 """``cosim reproduce PAPER``: run a paper's cases and put our figures beside the paper's.
 
 Each paper is a list of cases (a scenario and its ``--set`` overrides) and, per case, the
-cells of the paper's tables: (quantity, unit, paper value, metric key). Every case runs
-as a full co-simulation with its own results folder under the output folder; then
+cells of the paper's tables: (quantity, unit, paper value, metric key). The cases run on
+the sweep engine (:mod:`cosim.sweep`: Dask, resumable, one folder per case under
+``out/points``, their table in ``out/sweep.csv``); then
 ``table.csv`` (``quantity,case,unit,paper,ours``, one row per cell of the paper's tables,
 so a cell reported under two definitions gets two rows) and ``table.md`` (the same with
 ours/paper, and the notes that explain the divergences) are written.
@@ -15,7 +16,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cosim import config, run
 from cosim.errors import ConfigError
 
 
@@ -114,22 +114,24 @@ def _fmt(v) -> str:
     return f"{v:.4g}"
 
 
-def reproduce(key: str, out: Path, progress=None) -> list[dict]:
-    """Run every case of paper ``key`` into ``out``; write table.csv/table.md; return rows."""
+def reproduce(key: str, out: Path, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True) -> list[dict]:
+    """Run every case of paper ``key`` with the sweep engine into ``out`` (one folder per
+    case under ``out/points``, resumable); write table.csv/table.md; return the rows."""
+    from cosim import sweep
+
     if key not in PAPERS:
         raise ConfigError(f"unknown paper {key!r}; expected one of {', '.join(PAPERS)}")
     paper = PAPERS[key]()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    points = [sweep.Point(i, case.scenario, case.sets, {"case": case.name}, case.name)
+              for i, case in enumerate(paper.cases)]
+    results = sweep.run_points(points, out, workers=workers, scheduler=scheduler, plots=True,
+                               progress=progress)
     rows = []
-    for n, case in enumerate(paper.cases, 1):
-        if progress:
-            progress(f"[{n}/{len(paper.cases)}] {case.name}: {case.scenario} {' '.join(case.sets)}")
-        cfg = config.load(case.scenario, case.sets)
-        folder = out / case.name.replace(", ", "_").replace(" = ", "").replace(" ", "_")
-        metrics = run.run(cfg, folder)["metrics"]
+    for case, res in zip(paper.cases, results):
         for c in case.cells:
-            v = metrics.get(c.metric)
+            v = res.get(c.metric) if res["status"] == "ok" else None
             rows.append({"quantity": c.quantity, "case": case.name, "unit": c.unit, "paper": c.paper,
                          "ours": None if v is None else v * c.scale})
     _write(out, paper, rows)

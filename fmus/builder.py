@@ -20,6 +20,7 @@ stale and rebuilt by :func:`ensure_built`. Writes are atomic (temporary file, th
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -170,11 +171,23 @@ def build(name: str, out: Path | None = None) -> Path:
 
 
 def ensure_built(name: str, out: Path | None = None) -> tuple[Path, bool]:
-    """Return (path, rebuilt): build ``name`` if missing or stale."""
+    """Return (path, rebuilt): build ``name`` if missing or stale.
+
+    Processes sharing the folder (sweep workers) take a lock per FMU, so one builds and
+    the others find it done; the write itself is atomic in any case.
+    """
     path = fmu_file(name, out)
     if path.exists() and not is_stale(name, path):
         return path, False
-    return build(name, out), True
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.parent / f".{path.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if path.exists() and not is_stale(name, path):
+                return path, False
+            return build(name, out), True
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def build_all(out: Path | None = None, names=None, force: bool = False, progress=None) -> list[Path]:

@@ -1,0 +1,104 @@
+"""The sweep engine: same table with 1 and 2 workers, a failing point that does not stop
+the others, and a sweep interrupted and resumed without recomputing finished points."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cosim import sweep
+from cosim.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+GRID = ["Ts=1e-4,3e-4", "plant.R=8,10"]
+SHORT = "stop_time=0.1"  # 5 periods: the figures' window is the whole run
+
+
+def table(path: Path, drop=("wall_s",)):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+def points():
+    return sweep.grid_points("vsi-rl-fcs", GRID + [SHORT])
+
+
+def test_same_table_with_one_and_two_workers(tmp_path):
+    r1 = sweep.run_points(points(), tmp_path / "w1", workers=1, progress=False)
+    r2 = sweep.run_points(points(), tmp_path / "w2", workers=2, progress=False)
+    t1, t2 = table(tmp_path / "w1" / "sweep.csv"), table(tmp_path / "w2" / "sweep.csv")
+    assert len(t1) == 4 and all(r["status"] == "ok" for r in t1)
+    assert t1 == t2  # bit-identical figures, in point order, whatever the workers
+    assert [r["Ts"] for r in t1] == ["0.0001", "0.0001", "0.0003", "0.0003"]
+    assert {r["plant.R"] for r in t1} == {"8", "10"}
+    assert float(t1[0]["es_rms_A"]) > 0 and r1[0]["es_rms_A"] == r2[0]["es_rms_A"]
+    # every point has its own results folder, complete
+    for p in range(4):
+        d = tmp_path / "w2" / "points" / f"p{p:04d}"
+        assert (d / "done.json").is_file() and (d / "results.csv").is_file() and (d / "run.json").is_file()
+
+
+def test_zip_axes_vary_together():
+    ps = sweep.grid_points("vsi-rl-fcs", ["plant.R=8,10"], ["Ts=1e-4,3e-4", "ctrl.I_ref=5,10"])
+    assert [p.sets for p in ps] == [
+        ["plant.R=8", "Ts=1e-4", "ctrl.I_ref=5"], ["plant.R=8", "Ts=3e-4", "ctrl.I_ref=10"],
+        ["plant.R=10", "Ts=1e-4", "ctrl.I_ref=5"], ["plant.R=10", "Ts=3e-4", "ctrl.I_ref=10"]]
+    with pytest.raises(ConfigError, match="same number of values"):
+        sweep.grid_points("vsi-rl-fcs", [], ["Ts=1e-4,3e-4", "ctrl.I_ref=5"])
+    with pytest.raises(ConfigError, match="p0001"):  # a bad point is named before anything runs
+        sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,1.00000001e-4"])
+
+
+def test_a_failing_point_is_reported_and_the_others_complete(tmp_path, capsys):
+    from cosim.cli import main
+
+    status = main(["sweep", "vsi-rl-fcs", "--grid", "plant.L=0,0.01", "--grid", SHORT,
+                   "--workers", "2", "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert "failed: p0000" in err and "parameter L = 0.0 H is outside the accepted range" in err
+    t = table(tmp_path / "s" / "sweep.csv")
+    assert [r["status"] for r in t] == ["failed", "ok"]
+    assert "parameter L" in t[0]["error"] and t[0]["es_rms_A"] == "" and float(t[1]["es_rms_A"]) > 0
+    assert (tmp_path / "s" / "points" / "p0000" / "failed.json").is_file()
+    assert not (tmp_path / "s" / "points" / "p0000" / "done.json").exists()
+
+
+def test_interrupted_sweep_resumes_without_recomputing(tmp_path):
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "cosim.cli", "sweep", "vsi-rl-fcs", "--grid", "Ts=1e-4,2e-4,3e-4,4e-4,5e-4,6e-4",
+           "--grid", "stop_time=0.3", "--workers", "1", "--out", str(out)]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("points/*/done.json"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    done_before = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("points/*/done.json")}
+    assert 2 <= len(done_before) < 6, "the sweep must be stopped half way"
+    rows = sweep.run_points(sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,2e-4,3e-4,4e-4,5e-4,6e-4", "stop_time=0.3"]),
+                            out, workers=1, progress=False)
+    assert all(r["status"] == "ok" for r in rows) and len(rows) == 6
+    after = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("points/*/done.json")}
+    assert len(after) == 6
+    for pid, mtime in done_before.items():
+        assert after[pid] == mtime, f"{pid} was computed again"
+
+
+def test_changed_config_invalidates_a_complete_point(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text((ROOT / "cosim" / "scenarios" / "vsi-rl-fcs.toml").read_text())
+    ps = sweep.grid_points(str(cfg), [SHORT])
+    sweep.run_points(ps, tmp_path / "s", workers=1, progress=False)
+    key1 = json.loads((tmp_path / "s" / "points" / "p0000" / "done.json").read_text())["key"]
+    cfg.write_text(cfg.read_text().replace("R = 10.0             # 002", "R = 9.0             # 002", 1))
+    assert sweep.point_key(sweep.grid_points(str(cfg), [SHORT])[0]) != key1
