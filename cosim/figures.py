@@ -18,7 +18,21 @@ sample, an error of up to 2 pi f1 Ts I_ref (0.31 A at 100 us, 10 A, 50 Hz): as l
 the tracking error of a good controller. ``reference_sine = [amplitude, frequency,
 phase]`` gives the continuous reference ``A sin(2 pi f t + phase)`` instead, evaluated at
 the record times; the tracking figures then use it, and ``es_held_rms_A`` still reports
-the error against the recorded reference. Every figure is over the same window, so THD, e_s and switching frequency describe the
+the error against the recorded reference. Three optional sub-tables cover drives (paper 000)::
+
+    [metrics.step]                   # a step response (settling_s, overshoot_*_pct)
+    signal = "plant.Te"
+    at = 0.02                        # s, when the reference steps
+    initial = 15.0                   # value before and after the step
+    final = -25.0
+    band = 0.05                      # settling band, fraction of |final - initial|
+    [metrics.mode]                   # a controller's operating mode (an Integer output)
+    signal = "ctrl.mode"             # -> time_mode<N>_s (whole run), mode_changes,
+                                     #    mode_changes_window (steady window)
+    [metrics.means]                  # means over the steady window: key -> signal
+    fsw_meas_hz = "ctrl.fsw"
+
+Every figure of the main table is over the same window, so THD, e_s and switching frequency describe the
 same steady state. Keys end in their unit, as in every ``run.json``.
 """
 from __future__ import annotations
@@ -30,7 +44,9 @@ from cosim.errors import ConfigError
 
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
-KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", *SIGNALS, *COUNTERS}
+KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
+         *SIGNALS, *COUNTERS}
+_STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
 
 def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
@@ -48,6 +64,24 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
         if not isinstance(v, list):
             raise ConfigError("expected a list of 'instance.variable'", file, f"metrics.{key}")
         out += [(f"metrics.{key}[{i}]", r) for i, r in enumerate(v)]
+    step = spec.get("step")
+    if step is not None:
+        if not isinstance(step, dict) or not {"signal", "at", "initial", "final"} <= set(step) \
+                or set(step) - _STEP_KEYS:
+            raise ConfigError("expected signal, at, initial, final (and band)", file, "metrics.step")
+        for k in ("at", "initial", "final", "band"):
+            if k in step and (isinstance(step[k], bool) or not isinstance(step[k], (int, float))):
+                raise ConfigError(f"expected a number, got {step[k]!r}", file, f"metrics.step.{k}")
+        out.append(("metrics.step.signal", step["signal"]))
+    mode = spec.get("mode")
+    if mode is not None:
+        if not isinstance(mode, dict) or set(mode) != {"signal"}:
+            raise ConfigError("expected signal = 'instance.variable'", file, "metrics.mode")
+        out.append(("metrics.mode.signal", mode["signal"]))
+    means = spec.get("means", {})
+    if not isinstance(means, dict):
+        raise ConfigError("expected a table of key = 'instance.variable'", file, "metrics.means")
+    out += [(f"metrics.means.{k}", v) for k, v in means.items()]
     refs = []
     for key, r in out:
         if not isinstance(r, str) or "." not in r:
@@ -118,6 +152,23 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         if spec.get(key):
             idx = [col[r] for r in spec[key]]
             put([name], m.switching_frequency, data[w.start, idx], data[-1, idx], duration)
+    for key, ref in spec.get("means", {}).items():
+        out[key] = float(np.mean(data[w, col[ref]]))
+    step = spec.get("step")
+    if step:
+        y = data[:, col[step["signal"]]]
+        args = (t, y, step["at"], step["final"], step["initial"])
+        put(["settling_s"], lambda: m.settling_time(*args, band=step.get("band", 0.05)))
+        put(["overshoot_step_pct", "overshoot_final_pct"], lambda: m.overshoot(*args))
+    mode = spec.get("mode")
+    if mode:
+        mv = data[:, col[mode["signal"]]]
+        # a row holds the mode in effect from its time until the next row
+        durations = np.diff(t, append=t[-1])
+        for v in sorted({int(x) for x in mv}):
+            out[f"time_mode{v}_s"] = float(durations[mv == v].sum())
+        out["mode_changes"] = int(np.count_nonzero(np.diff(mv)))
+        out["mode_changes_window"] = int(np.count_nonzero(np.diff(mv[w.start:])))
     if errors:
         out["metric_errors"] = errors
     return out

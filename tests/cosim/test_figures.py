@@ -1,0 +1,47 @@
+"""The [metrics] sub-tables for drives: step response, operating mode, window means."""
+import math
+
+import numpy as np
+import pytest
+
+from cosim import figures
+from cosim.errors import ConfigError
+
+F1, DT = 50.0, 1e-4
+
+
+def record(n=4001):
+    t = np.arange(n) * DT  # 0.4 s: 20 periods of 50 Hz
+    tau = 2e-3
+    y = np.where(t < 0.1, 15.0, -25.0 + 40.0 * np.exp(-(t - 0.1) / tau))  # step 15 -> -25 at 0.1 s
+    mode = np.where((t >= 0.1) & (t < 0.15), 1, 2)
+    fsw = 5000.0 + 10 * np.sin(2 * np.pi * F1 * t)
+    i = 10 * np.sin(2 * np.pi * F1 * t)
+    cols = ["time", "p.Te", "c.mode", "c.fsw", "p.ia"]
+    return cols, np.column_stack([t, y, mode, fsw, i])
+
+
+SPEC = {"f1": F1, "periods": 5, "current": "p.ia",
+        "step": {"signal": "p.Te", "at": 0.1, "initial": 15.0, "final": -25.0},
+        "mode": {"signal": "c.mode"}, "means": {"fsw_meas_hz": "c.fsw"}}
+
+
+def test_step_mode_and_means():
+    cols, data = record()
+    m = figures.compute(SPEC, cols, data)
+    # first-order step: the 5 % band is left last at tau ln(1/0.05) (linear interpolation of samples)
+    assert m["settling_s"] == pytest.approx(2e-3 * math.log(20), abs=DT)
+    assert m["overshoot_step_pct"] == 0.0 and m["overshoot_final_pct"] == 0.0
+    assert m["time_mode1_s"] == pytest.approx(0.05, abs=DT) and m["time_mode2_s"] == pytest.approx(0.35, abs=DT)
+    assert m["mode_changes"] == 2 and m["mode_changes_window"] == 0
+    assert m["fsw_meas_hz"] == pytest.approx(5000.0, abs=1e-9)  # whole periods: the sine averages out
+    assert m["thd_h50_pct"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bad_sub_tables_are_config_errors():
+    with pytest.raises(ConfigError, match="metrics.step"):
+        figures.references({"f1": 50, "periods": 1, "step": {"signal": "p.Te"}}, "f.toml")
+    with pytest.raises(ConfigError, match="metrics.mode"):
+        figures.references({"f1": 50, "periods": 1, "mode": {"sig": "c.mode"}}, "f.toml")
+    refs = figures.references(SPEC, "f.toml")
+    assert ("metrics.means.fsw_meas_hz", "c", "fsw") in refs
