@@ -8,7 +8,11 @@ sample);
 2..50 shaded;
 ``gates.png``: the gate signals named by ``[plots] gates`` over the last ``[plots] window``
 seconds (default 4 samples of 100 us), drawn from every recorded row, edge rows included
-(a gate value holds from its row's time on).
+(a gate value holds from its row's time on);
+``timeseries.png``: one panel per list in ``[plots] panels`` (signals drawn together, as
+held samples), over ``[plots] span = [t0, t1]`` (default the whole run): torque and its
+reference, currents, switch positions, switching frequency, mode, as in paper 000's
+Fig. 5 and 6.
 
 Uses matplotlib's Agg backend (no screen needed). :func:`redraw` draws them again from a
 run folder (``cosim plot RUN_DIR``).
@@ -46,6 +50,8 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str
     plots = plots or {}
     if plots.get("gates"):
         paths += _gates(out, plots, columns, data if all_rows is None else all_rows, title)
+    if plots.get("panels"):
+        paths += _panels(out, plots, columns, data if all_rows is None else all_rows, title)
     if not spec or "current" not in spec or data.shape[0] < 4:
         return paths
     return paths + _waveforms(out, spec, columns, data, title)
@@ -70,6 +76,31 @@ def _gates(out, plots, columns, data, title):
     axes[-1, 0].set_xlabel("time (ms)")
     fig.tight_layout()
     path = out / "gates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def _panels(out, plots, columns, data, title):
+    col = {c: i for i, c in enumerate(columns)}
+    panels = [[n for n in panel if n in col] for panel in plots["panels"]]
+    panels = [p for p in panels if p]
+    if not panels or data.shape[0] < 2:
+        return []
+    t = data[:, 0]
+    t0, t1 = plots.get("span", [t[0], t[-1]])
+    shown = (t >= t0) & (t <= t1)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.9 * len(panels) + 0.8), sharex=True,
+                             squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels):
+        for name in panel:
+            ax.step(t[shown] * 1e3, data[shown, col[name]], where="post", lw=0.8, label=name)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=min(len(panel), 3))
+    axes[0, 0].set_title(title or "time series")
+    axes[-1, 0].set_xlabel("time (ms)")
+    fig.tight_layout()
+    path = out / "timeseries.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [path]

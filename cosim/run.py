@@ -135,14 +135,18 @@ def check(cfg: Config, mds: dict) -> None:
             raise ConfigError(f"record step {cfg.t(cfg.record_step):g} s is not a multiple of the "
                               f"finest FMU step {cfg.t(finest):g} s", f, "record.step")
     plots = cfg.raw.get("plots", {})
-    if not isinstance(plots, dict) or set(plots) - {"gates", "window"}:
-        raise ConfigError("expected a table with gates = [\"instance.variable\", ...] and window (s)",
-                          f, "plots")
-    for j, ref in enumerate(plots.get("gates", [])):
+    if not isinstance(plots, dict) or set(plots) - {"gates", "window", "panels", "span"}:
+        raise ConfigError("expected a table with gates = [\"instance.variable\", ...], window (s), "
+                          "panels = [[...], ...], span = [t0, t1]", f, "plots")
+    plot_refs = [(f"plots.gates[{j}]", r) for j, r in enumerate(plots.get("gates", []))]
+    for j, panel in enumerate(plots.get("panels", [])):
+        if not isinstance(panel, list):
+            raise ConfigError("expected a list of 'instance.variable'", f, f"plots.panels[{j}]")
+        plot_refs += [(f"plots.panels[{j}][{k}]", r) for k, r in enumerate(panel)]
+    for key, ref in plot_refs:
         if not isinstance(ref, str) or "." not in ref or ref.split(".", 1)[0] not in vmaps:
-            raise ConfigError(f"expected 'instance.variable' of a known instance, got {ref!r}", f,
-                              f"plots.gates[{j}]")
-        lookup(*ref.split(".", 1), f"plots.gates[{j}]")
+            raise ConfigError(f"expected 'instance.variable' of a known instance, got {ref!r}", f, key)
+        lookup(*ref.split(".", 1), key)
     for key, inst, var in figures.references(cfg.metrics, f):
         if inst not in vmaps:
             raise ConfigError(f"unknown instance {inst!r}", f, key)
