@@ -142,6 +142,9 @@ _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 
 
 def _evaluate(text: str, variables: dict, where: str, file: str):
+    whole = re.fullmatch(r"\$\{?([A-Za-z_]\w*)\}?", text.strip())
+    if whole and whole.group(1) in variables and not isinstance(variables[whole.group(1)], (int, float)):
+        return variables[whole.group(1)]  # "$name" alone: the variable as it is (a string, a bool)
     expr = re.sub(r"\$\{?([A-Za-z_]\w*)\}?", r"\1", text)
 
     def ev(node):

@@ -1,6 +1,6 @@
 """Build our FMUs: vendor the cores under a content-hashed package, then call pythonfmu.
 
-Every FMU carries its own copy of ``plants/``, ``controllers/`` and ``fmus/_slave.py``
+Every FMU carries its own copy of ``plants/``, ``controllers/`` and ``fmus/_*.py``
 (an exported FMU is self-contained). pythonfmu puts each instance's resources folder first
 on ``sys.path`` and Python keeps the first module of a name it imported, so copies named
 ``plants`` would silently stand in for each other and for the installed package. The
@@ -63,8 +63,9 @@ def default_dir() -> Path:
 
 
 def _core_files() -> list[Path]:
+    """The cores and the wrappers' private helpers (``fmus/_*.py``): what every FMU carries."""
     files = [p for pkg in _CORE_PACKAGES for p in sorted((ROOT / pkg).glob("*.py"))]
-    return files + [ROOT / "fmus" / "_slave.py"]
+    return files + sorted(p for p in (ROOT / "fmus").glob("_*.py") if p.name != "__init__.py")
 
 
 def core_hash() -> str:
