@@ -260,7 +260,8 @@ def steady_window(t, f1, periods) -> slice:
     """The last ``periods`` whole fundamental periods of a record.
 
     The window is the ``N = periods * M`` samples in ``[t[-1] - periods/f1, t[-1])``,
-    ``M = 1/(f1 dt)`` samples per period: it ends just before the last sample, so that
+    ``M = 1/(f1 dt)`` samples per period (``N`` must be whole, ``M`` need not): it ends
+    just before the last sample, so that
     it lasts exactly ``N dt = periods/f1`` (see the module docstring).
 
     Parameters
@@ -280,7 +281,7 @@ def steady_window(t, f1, periods) -> slice:
     Raises
     ------
     MetricError
-        If a period is not a whole number of samples (to 1e-6 relative), if ``f1`` is
+        If the window is not a whole number of samples (to 1e-6 relative), if ``f1`` is
         not below the Nyquist frequency, or if the record lasts less than
         ``periods/f1``.
     """
@@ -289,16 +290,18 @@ def steady_window(t, f1, periods) -> slice:
     dt = sample_interval(t)
     n = np.asarray(t).size
     per = 1.0 / (f1 * dt)
-    m = round(per)
-    if m < 1 or abs(per - m) > _WHOLE_RTOL * per:
+    # the DFT needs the window, not each period, to be a whole number of samples:
+    # 60 Hz at 80 kHz is 1333.3 samples a period but 4000 in three periods
+    win = periods * per
+    need = round(win)
+    if need < 1 or abs(win - need) > _WHOLE_RTOL * win:
         raise MetricError(
-            f"one period of {f1:g} Hz must be a whole number of samples, got "
-            f"{per:.6g} samples at dt = {dt:g} s")
-    if m < 3:
+            f"{periods} period(s) of {f1:g} Hz must be a whole number of samples, got "
+            f"{win:.6g} samples at dt = {dt:g} s")
+    if per < 3:
         raise MetricError(
-            f"need at least 3 samples per period of {f1:g} Hz (below Nyquist), got {m} "
+            f"need at least 3 samples per period of {f1:g} Hz (below Nyquist), got {per:.3g} "
             f"at dt = {dt:g} s")
-    need = periods * m
     if n - 1 < need:
         raise MetricError(
             f"need {periods} whole periods of {f1:g} Hz ({periods / f1:g} s) of record, "

@@ -25,6 +25,7 @@ _SI = {
     "F": {"kg": -1, "m": -2, "s": 4, "A": 2}, "Hz": {"s": -1}, "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1}, "N.m": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
     "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1}, "kg.m2": {"kg": 1, "m": 2}, "1": {},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
 }
 
 #: Content hash of the cores this FMU carries; the builder writes it when it vendors this file.
@@ -203,7 +204,10 @@ class CoreSlave(Fmi2Slave):
             for u in outputs:
                 deps = self._depends.get(names[int(u.get("index"))], ())
                 u.set("dependencies", " ".join(str(index[d]) for d in deps))
-        used = sorted({u for n, u in self._units.items()} & set(_SI))
+        unknown = sorted(set(self._units.values()) - set(_SI))
+        if unknown:  # a unit without a definition fails fmpy's validation: refuse to build
+            raise ValueError(f"{type(self).__name__}: units {unknown} have no entry in _SI")
+        used = sorted(set(self._units.values()))
         if used:
             units = Element("UnitDefinitions")
             for u in used:

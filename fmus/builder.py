@@ -42,6 +42,11 @@ BUILTIN = {
     "fcs_mpc": "fcs_mpc",
     "fcs_mpc_ff": "fcs_mpc_ff",
     "pwm": "pwm",
+    "pmsm": "pmsm",
+    "cdmpc": "cdmpc",
+    "ppc": "ppc",
+    "sdmpc": "sdmpc",
+    "speed_pi": "speed_pi",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")

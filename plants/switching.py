@@ -25,6 +25,12 @@ Phase voltages of a star load with floating neutral n (derivation in
 :func:`phase_voltages`)::
 
     v_xn = Vdc (S_x - (S_a + S_b + S_c)/3)
+
+Switch counting (:class:`TwoLevelSwitchCounter`, shared by the two-level inverter plants):
+a leg going 0 -> 1 turns its upper switch on and its lower switch off; 1 -> 0 the
+converse. ``n_on[k]`` counts turn-ons and ``n_com[k]`` all state changes (on and off) of
+switch S(k+1), k = 0..5. The initial state (0, 0, 0) means S4, S5, S6 conduct at t = 0;
+that is not counted as a turn-on.
 """
 from __future__ import annotations
 
@@ -107,3 +113,118 @@ def commutations(s_from, s_to):
         0..3. Each changed leg is one turn-on and one turn-off (two switch commutations).
     """
     return sum(1 for x, y in zip(s_from, s_to) if x != y)
+
+
+# Equal keys hash equally, so (1.0, 0, 0) or numpy integers also find their int tuple.
+_CANONICAL = {s: s for s in TWO_LEVEL_STATES}
+
+# (old, new) -> per changed leg (switch turned on, upper switch, lower switch).
+_EDGES = {
+    (old, new): tuple((UPPER[x] if new[x] else LOWER[x], UPPER[x], LOWER[x])
+                      for x in range(3) if old[x] != new[x])
+    for old in TWO_LEVEL_STATES for new in TWO_LEVEL_STATES
+}
+
+
+def check_two_level_gates(gates):
+    """Return ``gates`` as one of :data:`TWO_LEVEL_STATES`, or raise ValueError.
+
+    Parameters
+    ----------
+    gates : sequence of 3
+        (Sa, Sb, Sc); ints, bools, numpy integers or floats equal to 0 or 1.
+
+    Returns
+    -------
+    tuple of 3 int
+        The canonical tuple of :data:`TWO_LEVEL_STATES` (ints 0/1).
+
+    Raises
+    ------
+    ValueError
+        Not a sequence, not 3 entries, or an entry other than 0/1 (naming the leg).
+    """
+    try:
+        return _CANONICAL[gates]
+    except (KeyError, TypeError):  # unequal to every state, or unhashable (list, array)
+        return _checked(gates)
+
+
+def _checked(gates):
+    # The slow path of check_two_level_gates: element by element, naming the bad leg.
+    try:
+        values = tuple(gates)
+    except TypeError:
+        raise ValueError(f"gates must be a sequence (Sa, Sb, Sc), got {gates!r}") from None
+    if len(values) != 3:
+        raise ValueError(f"gates must have 3 entries (Sa, Sb, Sc), got {len(values)}: {gates!r}")
+    checked = []
+    for leg, s in enumerate(values):
+        if s == 1:
+            checked.append(1)
+        elif s == 0:
+            checked.append(0)
+        else:
+            raise ValueError(f"gate {LEG_NAMES[leg]} = {s!r} is not 0 or 1")
+    return _CANONICAL[tuple(checked)]
+
+
+class TwoLevelSwitchCounter:
+    """Applied gate state of a two-level three-phase VSI and its per-switch event counters.
+
+    Counting rule in the module docstring. A plant keeps one instance and calls
+    :meth:`apply` with every new gate command. ``apply`` validates; a plant's hot path may
+    skip the call when ``type(g) is tuple and g == counter.gates`` (already validated, and no
+    leg changes), which is what :class:`plants.vsi_rl.VsiRl` does.
+
+    Attributes
+    ----------
+    gates : tuple of 3 int
+        Last applied state (Sa, Sb, Sc), one of :data:`TWO_LEVEL_STATES`; (0, 0, 0) at start.
+    n_on, n_com : list of 6 int
+        Turn-ons and state changes of S1..S6 (indices :data:`UPPER`, :data:`LOWER`).
+    """
+
+    __slots__ = ("gates", "n_on", "n_com")
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        """Gates (0, 0, 0) and zero counters (new lists)."""
+        self.gates = (0, 0, 0)
+        self.n_on = [0] * 6
+        self.n_com = [0] * 6
+
+    def apply(self, gates):
+        """Validate ``gates``, count the switch events from :attr:`gates`, store and return it.
+
+        Parameters
+        ----------
+        gates : sequence of 3
+            (Sa, Sb, Sc), as accepted by :func:`check_two_level_gates`.
+
+        Returns
+        -------
+        tuple of 3 int
+            The canonical state now in :attr:`gates`.
+
+        Raises
+        ------
+        ValueError
+            From :func:`check_two_level_gates`; nothing is counted or stored then.
+        """
+        try:
+            new = _CANONICAL.get(gates)
+        except TypeError:  # unhashable (a list, an array): checked below
+            new = None
+        if new is None:
+            new = _checked(gates)
+        n_on = self.n_on
+        n_com = self.n_com
+        for on, up, low in _EDGES[self.gates, new]:
+            n_on[on] += 1
+            n_com[up] += 1
+            n_com[low] += 1
+        self.gates = new
+        return new

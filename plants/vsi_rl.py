@@ -38,11 +38,11 @@ Outputs ``van, vbn, vcn`` are the load phase voltages applied during the last st
 gates are constant within a step, so these are also the exact mean phase voltages over
 the step.
 
-Switch counters: ``n_on[k]`` counts turn-ons and ``n_com[k]`` all state changes (on and
-off) of switch S(k+1), k = 0..5 (S1..S3 upper, S4..S6 lower switches of legs a, b, c).
-A leg going 0 -> 1 turns its upper switch on and its lower switch off; 1 -> 0 the
-converse. The initial gates (0, 0, 0) mean S4, S5, S6 conduct at t = 0; that is not
-counted as a turn-on.
+Switch counters (:class:`plants.switching.TwoLevelSwitchCounter`): ``n_on[k]`` counts
+turn-ons and ``n_com[k]`` all state changes (on and off) of switch S(k+1), k = 0..5
+(S1..S3 upper, S4..S6 lower switches of legs a, b, c). A leg going 0 -> 1 turns its upper
+switch on and its lower switch off; 1 -> 0 the converse. The initial gates (0, 0, 0) mean
+S4, S5, S6 conduct at t = 0; that is not counted as a turn-on.
 
 Parameters
 ----------
@@ -63,36 +63,7 @@ from __future__ import annotations
 import math
 
 from plants.params import check_range
-from plants.switching import LEG_NAMES, LOWER, TWO_LEVEL_STATES, UPPER
-
-# Equal keys hash equally, so (1.0, 0, 0) or numpy integers also find their int tuple.
-_CANONICAL = {s: s for s in TWO_LEVEL_STATES}
-
-# (old, new) -> per changed leg (switch turned on, upper switch, lower switch).
-_EDGES = {
-    (old, new): tuple((UPPER[x] if new[x] else LOWER[x], UPPER[x], LOWER[x])
-                      for x in range(3) if old[x] != new[x])
-    for old in TWO_LEVEL_STATES for new in TWO_LEVEL_STATES
-}
-
-
-def _check_gates(gates):
-    """Return ``gates`` as a tuple of 3 ints 0/1, or raise ValueError naming the leg."""
-    try:
-        values = tuple(gates)
-    except TypeError:
-        raise ValueError(f"gates must be a sequence (Sa, Sb, Sc), got {gates!r}") from None
-    if len(values) != 3:
-        raise ValueError(f"gates must have 3 entries (Sa, Sb, Sc), got {len(values)}: {gates!r}")
-    checked = []
-    for leg, s in enumerate(values):
-        if s == 1:
-            checked.append(1)
-        elif s == 0:
-            checked.append(0)
-        else:
-            raise ValueError(f"gate {LEG_NAMES[leg]} = {s!r} is not 0 or 1")
-    return _CANONICAL[tuple(checked)]
+from plants.switching import TwoLevelSwitchCounter
 
 
 class VsiRl:
@@ -114,11 +85,13 @@ class VsiRl:
     ia, ib, ic : float
         Phase currents, A (state; zero at start).
     gates : tuple of 3 int
-        Last applied gate state (Sa, Sb, Sc); (0, 0, 0) at start.
+        Last applied gate state (Sa, Sb, Sc); (0, 0, 0) at start (read-only, from the
+        switch counter).
     van, vbn, vcn : float
         Load phase voltages applied during the last step, V (zero before the first step).
     n_on, n_com : list of 6 int
-        Turn-ons and commutations of S1..S6.
+        Turn-ons and commutations of S1..S6 (read-only attributes; the lists of the switch
+        counter, new lists after :meth:`reset`).
 
     Raises
     ------
@@ -130,6 +103,7 @@ class VsiRl:
         self.Vdc = Vdc
         self.R = R
         self.L = L
+        self._sw = TwoLevelSwitchCounter()
         self.validate()
         self.reset()
 
@@ -149,29 +123,22 @@ class VsiRl:
     def reset(self):
         """Zero currents, gates (0, 0, 0), voltages and counters."""
         self.ia = self.ib = self.ic = 0.0
-        self.gates = (0, 0, 0)
+        self._sw.reset()
         self.van = self.vbn = self.vcn = 0.0
-        self.n_on = [0] * 6
-        self.n_com = [0] * 6
         self._invalidate()
         self._e = self._g = 0.0
 
-    def _apply_gates(self, gates):
-        # Only when the gates change: check the values and count the edges.
-        try:
-            new = _CANONICAL.get(gates)
-        except TypeError:  # unhashable (a list, an array): checked below
-            new = None
-        if new is None:
-            new = _check_gates(gates)
-        n_on = self.n_on
-        n_com = self.n_com
-        for on, up, low in _EDGES[self.gates, new]:
-            n_on[on] += 1
-            n_com[up] += 1
-            n_com[low] += 1
-        self.gates = new
-        return new
+    @property
+    def gates(self):
+        return self._sw.gates
+
+    @property
+    def n_on(self):
+        return self._sw.n_on
+
+    @property
+    def n_com(self):
+        return self._sw.n_com
 
     def step(self, gates, h):
         """Hold ``gates`` for ``h`` seconds and advance the currents exactly.
@@ -195,8 +162,9 @@ class VsiRl:
             self._update_coefficients(h)
         # Tuples equal to the applied state skip the checks (already validated). Checked
         # after h, so a rejected call leaves currents and counters untouched.
-        if type(gates) is not tuple or gates != self.gates:
-            gates = self._apply_gates(gates)
+        sw = self._sw
+        if type(gates) is not tuple or gates != sw.gates:
+            gates = sw.apply(gates)
         Sa, Sb, Sc = gates
         Vdc = self.Vdc
         vnN = Vdc * (Sa + Sb + Sc) / 3.0

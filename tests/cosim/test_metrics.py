@@ -71,10 +71,13 @@ def test_steady_window_too_short_says_what_it_needs():
         steady_window(t, F1, PERIODS)
 
 
-def test_steady_window_rejects_a_period_that_is_not_whole_samples():
+def test_steady_window_rejects_a_window_that_is_not_whole_samples():
     t = np.arange(2001) * 1.5e-4                 # 133.33 samples per period
-    with pytest.raises(MetricError, match=r"whole number of samples, got 133\.333 samples"):
-        steady_window(t, F1, PERIODS)
+    with pytest.raises(MetricError, match=r"1 period\(s\) of 50 Hz must be a whole number of samples, got 133\.333"):
+        steady_window(t, F1, 1)
+    # three periods are 400 samples: a whole window, fine for the DFT though a period is not
+    w = steady_window(t, F1, 3)
+    assert w.stop - w.start == 400
 
 
 def test_steady_window_rejects_non_uniform_time_and_bad_periods():

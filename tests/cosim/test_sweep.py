@@ -139,8 +139,10 @@ def test_sweep_on_an_existing_cluster(tmp_path):
         rows = sweep.run_points(sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4", SHORT]), out,
                                 scheduler=f"tcp://127.0.0.1:{port}", progress=False)
         assert [r["status"] for r in rows] == ["ok", "ok"]
-        assert sorted(p.name for p in (worker_home / "fmus").glob("*.fmu")) == \
-            ["fcs_mpc.fmu", "fcs_mpc_ff.fmu", "pwm.fmu", "vsi_rl.fmu"]  # built on the worker side
+        from fmus.builder import BUILTIN
+
+        # every built-in FMU, built on the worker side into the worker's own folder
+        assert sorted(p.name for p in (worker_home / "fmus").glob("*.fmu")) == sorted(f"{n}.fmu" for n in BUILTIN)
         for p in ("p0000", "p0001"):
             assert (out / "points" / p / "results.csv").stat().st_size > 0
         assert not list(worker_home.glob("**/results.csv"))  # nothing left on the worker

@@ -49,7 +49,7 @@ def test_model_description_fixes(built):
         for sv in svs:
             typ = sv[0]
             assert sv.get("description"), sv.get("name")
-            if typ.tag == "Integer":
+            if typ.tag == "Integer" and sv.get("causality") != "parameter":
                 assert sv.get("variability") == "discrete", sv.get("name")
             if sv.get("causality") == "output":
                 assert sv.get("initial") == "exact" and typ.get("start") is not None
