@@ -105,7 +105,67 @@ def _paper_002() -> Paper:
                  cases, notes)
 
 
-PAPERS = {"002": _paper_002}
+def _paper_000() -> Paper:
+    step = "pmsm-torque-step"
+    steady = "pmsm-steady"
+    fsw = [Cell("f_sw, turn-ons per switch", "kHz", 5.0, "fsw_device_hz", 1e-3),
+           Cell("f_sw, eq. 16 (mean over the window)", "kHz", 5.0, "fsw_meas_hz", 1e-3)]
+    cases = [
+        Case("CDMPC, lambda_s = 0.09, torque step 15 -> -25 Nm", step,
+             ["controller=cdmpc", "ctrl.lambda_s=0.09"],
+             [Cell("settling time (5 % band)", "ms", 0.65, "settling_s", 1e3),
+              Cell("overshoot, % of the final value", "%", None, "overshoot_final_pct"),
+              Cell("overshoot, % of the step", "%", None, "overshoot_step_pct"), *fsw]),
+        Case("PPC, K* = 16, torque step 15 -> -25 Nm", step, ["controller=ppc"],
+             [Cell("settling time (5 % band)", "ms", 0.88, "settling_s", 1e3),
+              Cell("overshoot, % of the final value", "%", 12.6, "overshoot_final_pct"),
+              Cell("overshoot, % of the step", "%", 12.6, "overshoot_step_pct"), *fsw]),
+        Case("switched DMPC, steady, 1200 rpm, 10 Nm", steady,
+             ["speed=125.66370614359172", "TL=10"],
+             [Cell("THD(i_a), band to fs/2 = 40 kHz", "%", 4.78, "thd_full_pct"),
+              Cell("THD(i_a), harmonics 2..50", "%", 4.78, "thd_h50_pct"), *fsw,
+              Cell("mode changes in the steady window", "", 0, "mode_changes_window")]),
+        Case("switched DMPC, steady, -1200 rpm, -15 Nm", steady,
+             ["speed=-125.66370614359172", "TL=-15"],
+             [Cell("THD(i_a), band to fs/2 = 40 kHz", "%", 3.13, "thd_full_pct"),
+              Cell("THD(i_a), harmonics 2..50", "%", 3.13, "thd_h50_pct"), *fsw,
+              Cell("mode changes in the steady window", "", 0, "mode_changes_window")]),
+        Case("switched DMPC, steady, 1200 rpm, 10 Nm, speed noise 0.1 rad/s RMS", steady,
+             ["speed=125.66370614359172", "TL=10", "noise_w=0.1", "noise_i=0.05"],
+             [Cell("THD(i_a), band to fs/2 = 40 kHz", "%", 4.78, "thd_full_pct"),
+              Cell("mode changes in the steady window", "", 0, "mode_changes_window")]),
+        Case("switched DMPC, Fig. 6: start, reversal at 0.12 s, load step at 0.22 s",
+             "pmsm-speed-reversal", [],
+             [Cell("time in mode 1 (CDMPC)", "ms", None, "time_mode1_s", 1e3),
+              Cell("time in mode 2 (PPC)", "ms", None, "time_mode2_s", 1e3),
+              Cell("mode changes", "", None, "mode_changes"),
+              Cell("THD(i_a) at -1200 rpm, -15 Nm, band to 10 kHz", "%", 3.13, "thd_full_pct")]),
+    ]
+    notes = [
+        "Set-up: Table I of 000; 80 kHz sampling with a one-sample computation delay and "
+        "two-step prediction; plant stepped at the sample time, RK4 inside at 1 us. Torque "
+        "steps at a locked 1200 rpm (0.075 s, step at 0.02 s); steady states from the "
+        "operating speed (0.1 s); figures over the last three electrical periods (50 ms).",
+        "Settling time is the last exit from a band of +-5 % of the step around the final "
+        "value; the paper does not define it. Overshoot: the paper's 12.6 % does not say of "
+        "what; both bases are given.",
+        "f_sw: the paper's about 5 kHz for CDMPC comes from lambda_s = 0.09 (Fig. 5a); "
+        "turn-ons per switch are counted by the plant, eq. 16 is the controllers' own "
+        "measurement (mean over the window).",
+        "THD: Fig. 7 includes the switching band, up to fs/2 = 40 kHz here (recording at "
+        "12.5 us); over harmonics 2..50 only it is much lower. The -15 Nm case runs at "
+        "-1200 rpm, as in Fig. 6. The Fig. 6 run records at 50 us (band to 10 kHz).",
+        "Not given by the paper, chosen by us: the speed PI (zeta = 1, omega_n = 150 rad/s: "
+        "Kp = 3, Ki = 225, 1 kHz, 30 N m limit, clamping anti-windup), the hysteresis "
+        "thresholds J_L = 1 and J_H = 5 rad/s, the torque-step test speed (1200 rpm, held). "
+        "With the speed PI's default omega_n = 60 rad/s the load step of Fig. 6 takes about "
+        "80 ms to recover and the drive ends the 0.3 s run in mode 1.",
+    ]
+    return Paper("000", "Liu et al., switched DMPC of a PMSM drive (paper 000), Fig. 5-7",
+                 cases, notes)
+
+
+PAPERS = {"002": _paper_002, "000": _paper_000}
 
 
 def _fmt(v) -> str:

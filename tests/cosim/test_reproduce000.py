@@ -1,0 +1,49 @@
+"""`cosim reproduce 000`: the PMSM drive of paper 000 through FMUs and the master, with
+the issue's checks (paper values in the comments: 000, Sec. IV and Fig. 5-7)."""
+from __future__ import annotations
+
+import pytest
+
+from cosim import reproduce
+
+CDMPC = "CDMPC, lambda_s = 0.09, torque step 15 -> -25 Nm"
+PPC = "PPC, K* = 16, torque step 15 -> -25 Nm"
+STEADY_10 = "switched DMPC, steady, 1200 rpm, 10 Nm"
+STEADY_15 = "switched DMPC, steady, -1200 rpm, -15 Nm"
+NOISY = "switched DMPC, steady, 1200 rpm, 10 Nm, speed noise 0.1 rad/s RMS"
+FIG6 = "switched DMPC, Fig. 6: start, reversal at 0.12 s, load step at 0.22 s"
+
+
+@pytest.fixture(scope="module")
+def t(tmp_path_factory):
+    rows = reproduce.reproduce("000", tmp_path_factory.mktemp("rep000"), progress=False)
+    return {(r["case"], r["quantity"]): r["ours"] for r in rows}
+
+
+def test_cdmpc_settles_faster_than_ppc(t):
+    q = "settling time (5 % band)"
+    assert t[(CDMPC, q)] < t[(PPC, q)]  # 000: 0.65 ms against 0.88 ms
+    assert t[(PPC, "overshoot, % of the final value")] > t[(CDMPC, "overshoot, % of the final value")]
+
+
+def test_ppc_holds_5_khz_in_steady_state(t):
+    for q in ("f_sw, turn-ons per switch", "f_sw, eq. 16 (mean over the window)"):
+        assert t[(PPC, q)] == pytest.approx(5.0, rel=0.10)  # the issue: within 10 % of 5 kHz
+
+
+@pytest.mark.parametrize("case, paper", [(STEADY_10, 4.78), (STEADY_15, 3.13)])
+def test_steady_state_thd_within_25_pct_band_to_fs_over_2(t, case, paper):
+    # 000, Fig. 7: 4.78 % at 10 Nm, 3.13 % at -15 Nm, the switching band included
+    assert t[(case, "THD(i_a), band to fs/2 = 40 kHz")] == pytest.approx(paper, rel=0.25)
+    assert t[(case, "f_sw, turn-ons per switch")] == pytest.approx(5.0, rel=0.10)
+
+
+@pytest.mark.parametrize("case", [STEADY_10, STEADY_15, NOISY])
+def test_no_chattering_in_steady_state(t, case):
+    assert t[(case, "mode changes in the steady window")] == 0
+
+
+def test_modes_change_only_on_transients(t):
+    # start-up, reversal and load step: PPC after each settles, CDMPC at each event
+    assert t[(FIG6, "mode changes")] == 5
+    assert t[(FIG6, "time in mode 2 (PPC)")] > 50.0  # ms
