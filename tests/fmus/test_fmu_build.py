@@ -17,20 +17,7 @@ from controllers.fcs_mpc import FcsMpc
 from cosim.master import free_instance
 from fmus import builder
 from plants.vsi_rl import VsiRl
-
-
-def open_fmu(path, name="inst", start=None):
-    md = read_model_description(path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=name)
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    for k, v in (start or {}).items():
-        (fmu.setBoolean if isinstance(v, bool) else fmu.setReal)([vr[k]], [v])
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    return fmu, vr
+from tests_helpers_fmu import open_fmu
 
 
 def test_every_fmu_has_no_validation_problems(built):
