@@ -114,6 +114,14 @@ class CoreSlave(Fmi2Slave):
         self._register(var, unit)
         self._depends[name] = tuple(depends)
 
+    def switch_counters(self, core, n=6):
+        """Integer outputs ``n_on_S1..`` and ``n_com_S1..``: turn-ons and all state changes
+        per switch, from ``core.n_on`` and ``core.n_com`` (so f_sw is exact at any record step)."""
+        for key, what in (("on", "turn-on events"), ("com", "state changes")):
+            for j in range(n):
+                self.output(f"n_{key}_S{j + 1}", None, f"{what} of switch S{j + 1} since start",
+                            lambda j=j, a=f"n_{key}": getattr(core, a)[j], kind=Integer)
+
     def _register(self, var, unit):
         self.register_variable(var, nested=False)
         kind = type(var).__name__

@@ -45,12 +45,7 @@ class PmsmPlant(CoreSlave):
         for x in "abc":
             self.output(f"v{x}n", "V", f"phase {x} voltage to the neutral, over the last step",
                         partial(getattr, c, f"v{x}n"))
-        for j in range(6):
-            self.output(f"n_on_S{j + 1}", None, f"turn-on events of switch S{j + 1} since start",
-                        lambda j=j: c.n_on[j], kind=Integer)
-        for j in range(6):
-            self.output(f"n_com_S{j + 1}", None, f"state changes of switch S{j + 1} since start",
-                        lambda j=j: c.n_com[j], kind=Integer)
+        self.switch_counters(c)
 
     def step(self, t, h):
         self.core.step((self.Sa, self.Sb, self.Sc), self.TL, h)
