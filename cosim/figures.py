@@ -32,6 +32,21 @@ the error against the recorded reference. Three optional sub-tables cover drives
     [metrics.means]                  # means over the steady window: key -> signal
     fsw_meas_hz = "ctrl.fsw"
 
+and for multilevel converters (paper 001)::
+
+    switching_base_hz = 50.0         # -> commutations_device_pu: all commutations per device
+                                     #    per second in p.u. of this frequency (the ASFS)
+    [metrics.fundamentals]           # fundamental amplitude / base over the window
+    vc1_pu = ["plant.v_c1", 30.0]    # -> vc1_pu
+    [metrics.thd_of]                 # more THDs: key -> signal
+    vo = "plant.v_o"                 # -> thd_vo_h50_pct, thd_vo_full_pct
+    [metrics.response]               # response to a reference step
+    signal = "plant.i_f"
+    reference = "ctrl.i_ref"
+    at = 0.105                       # s
+    band = 0.15                      # -> response_s: the last exit of |signal - reference|
+                                     #    (averaged over `average` s, default 0) from the band
+
 Every figure of the main table is over the same window, so THD, e_s and switching frequency describe the
 same steady state. Keys end in their unit, as in every ``run.json``.
 """
@@ -45,7 +60,7 @@ from cosim.errors import ConfigError
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
-         *SIGNALS, *COUNTERS}
+         "switching_base_hz", "fundamentals", "thd_of", "response", *SIGNALS, *COUNTERS}
 _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
 
@@ -78,6 +93,19 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
         if not isinstance(mode, dict) or set(mode) != {"signal"}:
             raise ConfigError("expected signal = 'instance.variable'", file, "metrics.mode")
         out.append(("metrics.mode.signal", mode["signal"]))
+    for key, value in spec.get("fundamentals", {}).items():
+        if not (isinstance(value, list) and len(value) == 2 and isinstance(value[0], str)
+                and isinstance(value[1], (int, float)) and value[1] > 0):
+            raise ConfigError(f"expected ['instance.variable', base > 0], got {value!r}", file,
+                              f"metrics.fundamentals.{key}")
+        out.append((f"metrics.fundamentals.{key}", value[0]))
+    out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
+    resp = spec.get("response")
+    if resp is not None:
+        if not isinstance(resp, dict) or not {"signal", "reference", "at", "band"} <= set(resp):
+            raise ConfigError("expected signal, reference, at, band (and average)", file,
+                              "metrics.response")
+        out += [("metrics.response.signal", resp["signal"]), ("metrics.response.reference", resp["reference"])]
     means = spec.get("means", {})
     if not isinstance(means, dict):
         raise ConfigError("expected a table of key = 'instance.variable'", file, "metrics.means")
@@ -152,6 +180,21 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         if spec.get(key):
             idx = [col[r] for r in spec[key]]
             put([name], m.switching_frequency, data[w.start, idx], data[-1, idx], duration)
+    for key, (ref, base) in spec.get("fundamentals", {}).items():
+        put([key], lambda r=ref, b=base: abs(m.fundamental(data[w, col[r]], dt, f1)) / b)
+    for key, ref in spec.get("thd_of", {}).items():
+        put([f"thd_{key}_h50_pct"], m.thd, data[w, col[ref]], dt, f1, H)
+        put([f"thd_{key}_full_pct"], m.thd_full, data[w, col[ref]], dt, f1)
+    if spec.get("switching_base_hz") and out.get("commutations_device_hz") is not None:
+        out["commutations_device_pu"] = out["commutations_device_hz"] / spec["switching_base_hz"]
+    resp = spec.get("response")
+    if resp:
+        err = np.abs(data[:, col[resp["signal"]]] - data[:, col[resp["reference"]]])
+        n_avg = int(round(resp.get("average", 0.0) / dt))
+        if n_avg > 1:  # a moving average over the switching ripple
+            err = np.convolve(err, np.ones(n_avg) / n_avg, mode="same")
+        zero = np.zeros_like(err)
+        put(["response_s"], lambda: m.settling_time(t, err, resp["at"], zero[0], resp["band"], band=1.0))
     for key, ref in spec.get("means", {}).items():
         out[key] = float(np.mean(data[w, col[ref]]))
     step = spec.get("step")

@@ -45,3 +45,21 @@ def test_bad_sub_tables_are_config_errors():
         figures.references({"f1": 50, "periods": 1, "mode": {"sig": "c.mode"}}, "f.toml")
     refs = figures.references(SPEC, "f.toml")
     assert ("metrics.means.fsw_meas_hz", "c", "fsw") in refs
+
+
+def test_fundamentals_thd_of_asfs_and_response():
+    t = np.arange(4001) * DT
+    v = 30 * 0.75 * np.sin(2 * np.pi * F1 * t) + 3.0 * np.sin(2 * np.pi * 3 * F1 * t)
+    ref = np.where(t < 0.2, 1.5, 3.0) * np.sin(2 * np.pi * F1 * t)
+    i = ref + np.where(t < 0.2, 0.0, 0.5 * np.exp(-(t - 0.2) / 1e-3))  # error 0.5 A decaying, tau 1 ms
+    n_com = np.floor(t * 1000.0)  # 1000 commutations per second per device
+    cols = ["time", "p.vc1", "c.iref", "p.i", "p.n1"]
+    data = np.column_stack([t, v, ref, i, n_com])
+    spec = {"f1": F1, "periods": 5, "commutation_counters": ["p.n1"], "switching_base_hz": 50.0,
+            "fundamentals": {"vc1_pu": ["p.vc1", 30.0]}, "thd_of": {"vc1": "p.vc1"},
+            "response": {"signal": "p.i", "reference": "c.iref", "at": 0.2, "band": 0.15}}
+    m = figures.compute(spec, cols, data)
+    assert m["vc1_pu"] == pytest.approx(0.75, rel=1e-12)  # bin-centred sine: exact
+    assert m["thd_vc1_h50_pct"] == pytest.approx(100 * 3.0 / 22.5, rel=1e-12)
+    assert m["commutations_device_pu"] == pytest.approx(20.0, rel=1e-3)  # 1000 Hz / 50 Hz
+    assert m["response_s"] == pytest.approx(1e-3 * math.log(0.5 / 0.15), abs=DT)  # exp decay to the band
