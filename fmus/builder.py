@@ -47,6 +47,7 @@ BUILTIN = {
     "ppc": "ppc",
     "sdmpc": "sdmpc",
     "speed_pi": "speed_pi",
+    "chb": "chb",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")
