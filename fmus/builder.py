@@ -48,6 +48,8 @@ BUILTIN = {
     "sdmpc": "sdmpc",
     "speed_pi": "speed_pi",
     "chb": "chb",
+    "chb_mpc": "chb_mpc",
+    "chb_hybrid": "chb_hybrid",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")
