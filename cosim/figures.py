@@ -46,6 +46,7 @@ and for multilevel converters (paper 001)::
     at = 0.105                       # s
     band = 0.15                      # -> response_s: the last exit of |signal - reference|
                                      #    (averaged over `average` s, default 0) from the band
+    rule = "last"                    # or "first": the first entry into the band
 
 Every figure of the main table is over the same window, so THD, e_s and switching frequency describe the
 same steady state. Keys end in their unit, as in every ``run.json``.
@@ -102,10 +103,13 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
     out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
     resp = spec.get("response")
     if resp is not None:
-        if not isinstance(resp, dict) or not {"signal", "reference", "at", "band"} <= set(resp):
-            raise ConfigError("expected signal, reference, at, band (and average)", file,
-                              "metrics.response")
-        out += [("metrics.response.signal", resp["signal"]), ("metrics.response.reference", resp["reference"])]
+        if not isinstance(resp, dict) or not {"signal", "at", "band"} <= set(resp) \
+                or ("reference" in resp) == ("reference_sine" in resp):
+            raise ConfigError("expected signal, at, band and one of reference or reference_sine "
+                              "(and average, rule)", file, "metrics.response")
+        out.append(("metrics.response.signal", resp["signal"]))
+        if "reference" in resp:
+            out.append(("metrics.response.reference", resp["reference"]))
     means = spec.get("means", {})
     if not isinstance(means, dict):
         raise ConfigError("expected a table of key = 'instance.variable'", file, "metrics.means")
@@ -189,12 +193,24 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         out["commutations_device_pu"] = out["commutations_device_hz"] / spec["switching_base_hz"]
     resp = spec.get("response")
     if resp:
-        err = np.abs(data[:, col[resp["signal"]]] - data[:, col[resp["reference"]]])
+        if "reference_sine" in resp:  # the new reference, continuous (a held one lags)
+            amp, freq, phase = resp["reference_sine"]
+            ref = amp * np.sin(2 * np.pi * freq * t + phase)
+        else:
+            ref = data[:, col[resp["reference"]]]
+        err = np.abs(data[:, col[resp["signal"]]] - ref)
         n_avg = int(round(resp.get("average", 0.0) / dt))
         if n_avg > 1:  # a moving average over the switching ripple
             err = np.convolve(err, np.ones(n_avg) / n_avg, mode="same")
-        zero = np.zeros_like(err)
-        put(["response_s"], lambda: m.settling_time(t, err, resp["at"], zero[0], resp["band"], band=1.0))
+        if resp.get("rule", "last") == "first":
+            # the first entry into the band after the step: with a switching ripple wider than
+            # the band the error leaves it again and again, and no "last exit" exists
+            after = np.flatnonzero((t >= resp["at"]) & (err <= resp["band"]))
+            out["response_s"] = float(t[after[0]] - resp["at"]) if after.size else None
+            if not after.size:
+                errors["response_s"] = "the error never entered the band"
+        else:
+            put(["response_s"], lambda: m.settling_time(t, err, resp["at"], 0.0, resp["band"], band=1.0))
     for key, ref in spec.get("means", {}).items():
         out[key] = float(np.mean(data[w, col[ref]]))
     step = spec.get("step")

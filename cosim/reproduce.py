@@ -165,7 +165,88 @@ def _paper_000() -> Paper:
                  cases, notes)
 
 
-PAPERS = {"002": _paper_002, "000": _paper_000}
+def _paper_001() -> Paper:
+    def cells_t2(vals):  # 001, Table 2 (simulation, 12.6 mH, 5 p.u.)
+        names = ("v_c1", "v_c2", "v_c3", "v_o")
+        keys = ("vc1_pu", "vc2_pu", "vc3_pu", "vo_pu")
+        return [Cell(f"Table 2 (simulation): fundamental of {n}, p.u. of 30 V", "p.u.", v, k)
+                for n, v, k in zip(names, vals, keys)]
+
+    def cells_t56(mag, lag, asfs):  # 001, Tables 5 and 6 (experiments)
+        return [Cell("Table 5 (experiment): magnitude error of i_f at 50 Hz", "%", mag, "i1_err_pct"),
+                Cell("Table 5 (experiment): phase lag of i_f at 50 Hz", "deg", lag, "phase_err_deg", -1.0),
+                Cell("Table 6 (experiment): average switching frequency per semiconductor", "p.u.",
+                     asfs, "commutations_device_pu")]
+
+    conv, hyb = ["controller=chb_mpc"], ["controller=chb_hybrid"]
+    l63 = ["Lf=6.3e-3"]
+    cases = [
+        Case("conventional, 12.6 mH, reference at k+2", "chb", conv,
+             cells_t2((1.165, 0.927, 0.186, 2.277)) + cells_t56(1.83, 4.4, 50)),
+        Case("conventional, 12.6 mH, reference at k", "chb", conv + ["ref_instant=0"],
+             cells_t56(1.83, 4.4, 50)),
+        Case("conventional, 6.3 mH, reference at k+2", "chb", conv + l63, cells_t56(2.6, 5.1, 52)),
+        Case("conventional, 6.3 mH, reference at k", "chb", conv + l63 + ["ref_instant=0"],
+             cells_t56(2.6, 5.1, 52)),
+        Case("hybrid, 5 p.u., 12.6 mH", "chb", hyb,
+             cells_t2((0.745, 0.770, 0.736, 2.246)) + cells_t56(0.10, 1.1, 10)),
+        Case("hybrid, 5 p.u., 6.3 mH", "chb", hyb + l63, cells_t56(0.2, 1.2, 10)),
+        Case("hybrid, 7 p.u., 12.6 mH", "chb", hyb + ["ctrl.f_c=350"], cells_t56(0.7, 1.0, 13.3)),
+        Case("hybrid, 7 p.u., 6.3 mH", "chb", hyb + ["ctrl.f_c=350"] + l63, cells_t56(0.8, 1.0, 14)),
+        Case("hybrid, step 1.5 -> 3 A at a peak", "chb-step", hyb + ["plant_step=1e-5"],
+             [Cell("Fig. 8 (simulation): response time", "ms", 0.77, "response_s", 1e3)]),
+        Case("conventional, step 1.5 -> 3 A at a peak", "chb-step", conv + ["plant_step=1e-5"],
+             [Cell("Fig. 8 (simulation): response time", "ms", 0.77, "response_s", 1e3)]),
+        Case("hybrid changed over to conventional at 0.1 s (Fig. 17)", "chb-changeover", hyb,
+             [Cell("after the change-over: average switching frequency per semiconductor", "p.u.",
+                   None, "commutations_device_pu"),
+              Cell("after the change-over: fundamental of v_c3, p.u. of 30 V", "p.u.", None, "vc3_pu")]),
+        Case("hybrid, plant Lf 12.6 -> 6.3 mH at 0.1 s, model unchanged (Fig. 18)", "chb-lf-step", hyb,
+             [Cell("after the step: magnitude error of i_f at 50 Hz", "%", None, "i1_err_pct"),
+              Cell("after the step: phase lag of i_f at 50 Hz", "deg", None, "phase_err_deg", -1.0),
+              Cell("after the step: average switching frequency per semiconductor", "p.u.", None,
+                   "commutations_device_pu")]),
+    ]
+    notes = [
+        "Set-up (001, Sec. IV): 3 cells of 30 V, Rf = 0.6 ohm, grid 64 V peak 50 Hz, Ts = 100 us "
+        "with a one-sample delay compensated, 3 A peak in phase with the grid; PR Kp = 2.1, "
+        "Kr = 200 (as Kr*Ts), lambda_ss = 0.8, unipolar PS-PWM; plant exact, recorded at 50 us "
+        "(10 us for the steps); figures over the last 5 of 10 periods.",
+        "Only Table 2 and Fig. 8 are simulations. Tables 5 and 6 are experiments (a 128 V grid "
+        "through a 2:1 transformer, and for the conventional scheme a cell-balancing method [47] "
+        "the paper does not describe): ours are ideal simulations of the same set-up.",
+        "Conventional scheme, no balancing: the cells share the voltage unevenly (our 1.23/0.91/"
+        "0.09 p.u. against the paper's 1.165/0.927/0.186): ties between redundant cell vectors go "
+        "to the fewest commutations, then to cell 1 first.",
+        "Phase lag: the paper's 4.4 deg appears only with the reference taken at k (ours 4.0 deg); "
+        "compared at k+2, as the delay compensation intends, the lag is 0.46 deg. Magnitude "
+        "errors are signed here (negative: current below the reference).",
+        "ASFS counts every commutation of every semiconductor (twice the carrier for unipolar "
+        "PWM): hybrid 10.8 and 13.3 p.u. at 5 and 7 p.u. carriers (paper 10 and 13.3). The "
+        "conventional scheme switches 14-15 p.u. in our ideal simulation, far below the paper's "
+        "experimental 50-52 p.u., which include its unknown balancing scheme.",
+        "Response time: the first entry of |i_f - 3 sin(wt)| into 5 % of the new amplitude after "
+        "a step at a reference peak. Both controllers then apply the full voltage and the current "
+        "rises at the same slope; the hybrid starts about 0.15 ms later because at the step its "
+        "current lies on a falling PWM ripple: its response depends on where in the carrier "
+        "period the step falls, and is not within 10 % of the conventional one here.",
+        "v_o spectrum (hybrid, 12.6 mH): the largest harmonics above 5 p.u. are at 1150, 1750 "
+        "and 650 Hz (5 p.u. carrier) and 1850, 1750, 1150 Hz (7 p.u.): not all within 2 n f_c +- "
+        "f_c, which holds only about a quarter of the harmonic energy above 5 p.u. The FCS-MPC "
+        "applies one cell vector per 100 us sample, so the PS-PWM edges are rounded to the sample "
+        "grid (a 2.5 % duty step at 250 Hz), which spreads the sideband energy into lower "
+        "frequencies; the PS-PWM alone puts its peaks at 2 n f_c (tests/controllers).",
+        "At 6.3 mH the same PR gains double the loop gain (Kp Vdc Ts / Lf = 1.0, the stability "
+        "margin): the hybrid still tracks to 0.3 % and 0.04 deg, but the PR loop rings and the "
+        "switching rises to about 28 p.u. at both carriers; with the plant stepped to 6.3 mH and "
+        "the model left at 12.6 mH (Fig. 18) it switches about 33 p.u. As the spec says, this is "
+        "what the model gives, not the paper's experimental 10 and 14 p.u.",
+    ]
+    return Paper("001", "Hybrid FCS-MPC of a grid-connected cascaded H-bridge (paper 001), "
+                 "Tables 2, 5, 6 and Fig. 8, 17, 18", cases, notes)
+
+
+PAPERS = {"002": _paper_002, "000": _paper_000, "001": _paper_001}
 
 
 def _fmt(v) -> str:
