@@ -52,6 +52,8 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str
         paths += _gates(out, plots, columns, data if all_rows is None else all_rows, title)
     if plots.get("panels"):
         paths += _panels(out, plots, columns, data if all_rows is None else all_rows, title)
+    if plots.get("spectra") and spec and data.shape[0] >= 4:
+        paths += _spectra(out, spec, plots["spectra"], columns, data, title)
     if not spec or "current" not in spec or data.shape[0] < 4:
         return paths
     return paths + _waveforms(out, spec, columns, data, title)
@@ -101,6 +103,31 @@ def _panels(out, plots, columns, data, title):
     axes[-1, 0].set_xlabel("time (ms)")
     fig.tight_layout()
     path = out / "timeseries.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def _spectra(out, spec, names, columns, data, title):
+    """One amplitude spectrum per signal (in % of its fundamental), over the steady window."""
+    col = {c: i for i, c in enumerate(columns)}
+    names = [n for n in names if n in col]
+    t = data[:, 0]
+    dt = m.sample_interval(t)
+    w = m.steady_window(t, spec["f1"], spec["periods"])
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names) + 0.8), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        f, a = m.spectrum(data[w, col[name]], dt)
+        a1 = abs(m.fundamental(data[w, col[name]], dt, spec["f1"])) or 1.0
+        ax.bar(f[1:] / spec["f1"], 100 * a[1:] / a1, width=0.4)
+        ax.set_ylabel(f"{name}\n% of fund.", fontsize=8)
+        ax.set_yscale("log")
+        ax.set_ylim(1e-2, 200)
+        ax.grid(alpha=0.3, which="both")
+    axes[0, 0].set_title(f"{title}: spectra" if title else "spectra")
+    axes[-1, 0].set_xlabel(f"harmonic order (p.u. of {spec['f1']:g} Hz)")
+    fig.tight_layout()
+    path = out / "spectra.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [path]

@@ -135,10 +135,11 @@ def check(cfg: Config, mds: dict) -> None:
             raise ConfigError(f"record step {cfg.t(cfg.record_step):g} s is not a multiple of the "
                               f"finest FMU step {cfg.t(finest):g} s", f, "record.step")
     plots = cfg.raw.get("plots", {})
-    if not isinstance(plots, dict) or set(plots) - {"gates", "window", "panels", "span"}:
+    if not isinstance(plots, dict) or set(plots) - {"gates", "window", "panels", "span", "spectra"}:
         raise ConfigError("expected a table with gates = [\"instance.variable\", ...], window (s), "
                           "panels = [[...], ...], span = [t0, t1]", f, "plots")
     plot_refs = [(f"plots.gates[{j}]", r) for j, r in enumerate(plots.get("gates", []))]
+    plot_refs += [(f"plots.spectra[{j}]", r) for j, r in enumerate(plots.get("spectra", []))]
     for j, panel in enumerate(plots.get("panels", [])):
         if not isinstance(panel, list):
             raise ConfigError("expected a list of 'instance.variable'", f, f"plots.panels[{j}]")
