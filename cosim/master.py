@@ -9,16 +9,27 @@ an event time), in this order:
 1. events due at ``t`` are applied (``fmi2Set*`` on an input or tunable parameter);
 2. every FMU whose step ends at ``t`` has its outputs read (one ``fmi2Get*`` per type);
    outputs are read when a step *ends*, never earlier, so a value computed over
-   ``[t, t+h)`` reaches other FMUs at ``t+h`` (Jacobi coupling);
+   ``[t, t+h)`` reaches other FMUs at ``t+h`` (Jacobi coupling). The read is skipped when
+   nothing uses the values before they change again, and only the connected outputs are
+   read when no result row needs the others;
 3. FMUs with ``delay = 0`` due at ``t`` (controllers whose computation is taken as
    instantaneous, as in paper 002's simulation) get their inputs, step and have their
    outputs read at once, in dependency order, so the FMUs stepped after them see the new
    outputs from ``t`` on;
-4. a result row is recorded if ``t`` is on the record grid: the values in effect at ``t``;
-5. the other FMUs due at ``t`` get their inputs (one ``fmi2Set*`` per type) and step.
+4. the other FMUs due at ``t`` get their inputs (one ``fmi2Set*`` per type, only if a
+   value changed), in an order where an FMU whose outputs depend on its inputs (FMI
+   ``ModelStructure`` dependencies) comes before the FMUs it feeds and has those outputs
+   read again at once;
+5. a result row is recorded if ``t`` is on the record grid: the values in effect at ``t``;
+6. those FMUs step. If an FMU exposes a Real output ``nextEventTime``, the FMUs at the
+   finest (non-controller) step form an event-aligned group: their step is cut at every
+   reported edge (sub-steps at times that need not be whole ticks; after each, the group
+   exchanges values as in 2 and 4), then the grid resumes.
 
-A controller with ``delay = 1`` is stepped in 5: it samples its inputs at ``t_k`` and its
-outputs act from ``t_k + Ts`` on (the computation delay of a digital controller).
+A controller with ``delay = 1`` is stepped in 6: it samples its inputs at ``t_k`` and its
+outputs act from ``t_k + Ts`` on (the computation delay of a digital controller). Between
+two grid times at which anything else happens, a lone FMU whose outputs nobody reads in
+between (a plant between two controller samples) is stepped in a tight loop.
 
 An FMU returning fmi2Error/fmi2Fatal (or fmi2Discard from fmi2DoStep, which a co-simulation
 without rollback cannot recover from) stops the run with an :class:`FmuError` naming the
