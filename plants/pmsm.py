@@ -101,7 +101,7 @@ import math
 
 from plants.frames import clarke_amplitude, inverse_clarke_amplitude, inverse_park
 from plants.params import ParameterError, check_range
-from plants.switching import TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages
+from plants.switching import CountedSwitches, TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages
 
 _TWO_PI = 2.0 * math.pi
 
@@ -112,7 +112,7 @@ def _wrap(theta):
     return 0.0 if t >= _TWO_PI else t  # a tiny negative theta rounds to 2 pi
 
 
-class Pmsm:
+class Pmsm(CountedSwitches):
     """Two-level VSI + PMSM (star, floating neutral) + rigid shaft, integrated with RK4.
 
     Parameters
@@ -279,18 +279,6 @@ class Pmsm:
         self.van = self.vbn = self.vcn = 0.0
         self._sw.reset()
         self._fresh = True
-
-    @property
-    def gates(self):
-        return self._sw.gates
-
-    @property
-    def n_on(self):
-        return self._sw.n_on
-
-    @property
-    def n_com(self):
-        return self._sw.n_com
 
     @property
     def omega_e(self):

@@ -228,3 +228,134 @@ class TwoLevelSwitchCounter:
             n_com[low] += 1
         self.gates = new
         return new
+
+
+# -- Three-level NPC legs ---------------------------------------------------------------
+# A 3L-NPC leg has four switches S1..S4 in series from P to N (S1 outermost at P, S4
+# outermost at N), with S1/S3 and S2/S4 complementary. Per phase state s in {-1, 0, 1}
+# (N, O, P) the switch pattern (S1, S2, S3, S4) is:
+#     P (+1) = (1, 1, 0, 0),  O (0) = (0, 1, 1, 0),  N (-1) = (0, 0, 1, 1)
+# A change of state counts, per switch, every switch whose pattern entry changes: P -> O
+# is S1 off and S3 on; O -> N is S2 off and S4 on; a direct P <-> N changes all four (both
+# middle commutations, S1/S3 and S2/S4: the same counts as P -> O -> N).
+
+#: Switch pattern (S1, S2, S3, S4) of a 3L-NPC leg per phase state s in {-1, 0, 1}.
+NPC_SWITCH_PATTERN = {1: (1, 1, 0, 0), 0: (0, 1, 1, 0), -1: (0, 0, 1, 1)}
+
+#: The 27 three-level states (sa, sb, sc), each in {-1, 0, 1}, in lexicographic order.
+THREE_LEVEL_STATES = tuple((a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1))
+
+_CANONICAL3 = {s: s for s in THREE_LEVEL_STATES}
+
+# (old, new) -> tuple of (switch index 0..11, turned_on) for every switch that changes;
+# switch index = 4 * leg + k for S(k+1) of leg a, b, c.
+_EDGES3 = {
+    (old, new): tuple(
+        (4 * x + k, NPC_SWITCH_PATTERN[new[x]][k] == 1)
+        for x in range(3) if old[x] != new[x]
+        for k in range(4)
+        if NPC_SWITCH_PATTERN[old[x]][k] != NPC_SWITCH_PATTERN[new[x]][k])
+    for old in THREE_LEVEL_STATES for new in THREE_LEVEL_STATES
+}
+
+
+def check_three_level_states(states):
+    """Return ``states`` as one of :data:`THREE_LEVEL_STATES`, or raise ValueError.
+
+    Parameters
+    ----------
+    states : sequence of 3
+        (sa, sb, sc); ints, numpy integers or floats equal to -1, 0 or 1.
+
+    Returns
+    -------
+    tuple of 3 int
+
+    Raises
+    ------
+    ValueError
+        Not a sequence, not 3 entries, or an entry other than -1/0/1 (naming the leg).
+    """
+    try:
+        new = _CANONICAL3.get(states)
+    except TypeError:  # unhashable (list, array)
+        new = None
+    if new is not None:
+        return new
+    try:
+        values = tuple(states)
+    except TypeError:
+        raise ValueError(f"states must be a sequence (sa, sb, sc), got {states!r}") from None
+    if len(values) != 3:
+        raise ValueError(f"states must have 3 entries (sa, sb, sc), got {len(values)}: {states!r}")
+    checked = []
+    for leg, s in enumerate(values):
+        for level in (-1, 0, 1):
+            if s == level:
+                checked.append(level)
+                break
+        else:
+            raise ValueError(f"state {LEG_NAMES[leg]} = {s!r} is not -1, 0 or 1")
+    return _CANONICAL3[tuple(checked)]
+
+
+class ThreeLevelSwitchCounter:
+    """Applied state of a three-phase 3L-NPC converter and its per-switch event counters.
+
+    Counting rule in the comment above :data:`NPC_SWITCH_PATTERN`. Index ``4 x + k`` is
+    switch S(k+1) of leg x (a, b, c = 0, 1, 2), so 12 counters. The initial state is
+    (0, 0, 0) (all legs at O: S2, S3 conduct), not counted as turn-ons.
+
+    Attributes
+    ----------
+    states : tuple of 3 int
+        Last applied state (sa, sb, sc).
+    n_on, n_com : list of 12 int
+        Turn-ons and all state changes (on and off) per switch.
+    """
+
+    __slots__ = ("states", "n_on", "n_com")
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        """States (0, 0, 0) and zero counters (new lists)."""
+        self.states = (0, 0, 0)
+        self.n_on = [0] * 12
+        self.n_com = [0] * 12
+
+    def apply(self, states):
+        """Validate ``states``, count the switch events, store and return the canonical tuple.
+
+        Raises
+        ------
+        ValueError
+            From :func:`check_three_level_states`; nothing is counted or stored then.
+        """
+        new = check_three_level_states(states)
+        n_on = self.n_on
+        n_com = self.n_com
+        for k, on in _EDGES3[self.states, new]:
+            n_com[k] += 1
+            if on:
+                n_on[k] += 1
+        self.states = new
+        return new
+
+
+class CountedSwitches:
+    """Mixin for plants that count their switches with a counter in ``self._sw``
+    (e.g. :class:`TwoLevelSwitchCounter`): read-only ``gates``, ``n_on``, ``n_com``."""
+
+    @property
+    def gates(self):
+        return self._sw.gates
+
+    @property
+    def n_on(self):
+        return self._sw.n_on
+
+    @property
+    def n_com(self):
+        return self._sw.n_com

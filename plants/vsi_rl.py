@@ -63,10 +63,10 @@ from __future__ import annotations
 import math
 
 from plants.params import check_range
-from plants.switching import TwoLevelSwitchCounter
+from plants.switching import CountedSwitches, TwoLevelSwitchCounter
 
 
-class VsiRl:
+class VsiRl(CountedSwitches):
     """Two-level VSI + star RL load (floating neutral), integrated exactly.
 
     Parameters
@@ -127,18 +127,6 @@ class VsiRl:
         self.van = self.vbn = self.vcn = 0.0
         self._invalidate()
         self._e = self._g = 0.0
-
-    @property
-    def gates(self):
-        return self._sw.gates
-
-    @property
-    def n_on(self):
-        return self._sw.n_on
-
-    @property
-    def n_com(self):
-        return self._sw.n_com
 
     def step(self, gates, h):
         """Hold ``gates`` for ``h`` seconds and advance the currents exactly.
