@@ -50,6 +50,7 @@ BUILTIN = {
     "chb": "chb",
     "chb_mpc": "chb_mpc",
     "chb_hybrid": "chb_hybrid",
+    "npc_b2b": "npc_b2b",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")

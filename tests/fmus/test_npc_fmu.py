@@ -1,0 +1,31 @@
+"""The 3L-NPC back-to-back plant FMU against its core, to round-off."""
+import random
+
+import pytest
+
+from cosim.master import free_instance
+from plants.npc_b2b import NpcBackToBack
+from tests_helpers_fmu import open_fmu
+
+TS = 50e-6  # 003, Table I
+
+
+def test_npc_b2b_fmu_equals_core(built):
+    fmu, vr = open_fmu(built["npc_b2b"], start={"omega_m0": 60.0, "Vdc1_0": 352.0, "h_int": 5e-6})
+    core = NpcBackToBack(omega_m0=60.0, Vdc1_0=352.0, h_int=5e-6)
+    rng = random.Random(8)
+    names = ["ia_m", "ib_m", "ia_g", "ic_g", "theta_e", "omega_m", "Te", "Vdc1", "Vdc2", "V_O", "P", "Q"]
+    ins = [f"s{x}_{s}" for s in "mg" for x in "abc"]
+    for k in range(150):
+        sm = [rng.randint(-1, 1) for _ in range(3)]
+        sg = [rng.randint(-1, 1) for _ in range(3)]
+        T = rng.uniform(0, 30)
+        fmu.setInteger([vr[n] for n in ins], sm + sg)
+        fmu.setReal([vr["T_drive"]], [T])
+        fmu.doStep(k * TS, TS)
+        core.step(sm, sg, T, k * TS, TS)
+        o = core.outputs()
+        assert fmu.getReal([vr[n] for n in names]) == pytest.approx([o[n] for n in names], rel=1e-12, abs=1e-9)
+        assert fmu.getInteger([vr[f"n_com_S{j}"] for j in range(1, 25)]) == list(o["n_com"])
+    fmu.terminate()
+    free_instance(fmu)
