@@ -31,6 +31,8 @@ the error against the recorded reference. Three optional sub-tables cover drives
                                      #    mode_changes_window (steady window)
     [metrics.means]                  # means over the steady window: key -> signal
     fsw_meas_hz = "ctrl.fsw"
+    [metrics.rms]                    # RMS over the steady window, likewise
+    [metrics.peak]                   # largest magnitude over the steady window, likewise
 
 and for multilevel converters (paper 001)::
 
@@ -61,7 +63,8 @@ from cosim.errors import ConfigError
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
-         "switching_base_hz", "fundamentals", "thd_of", "response", *SIGNALS, *COUNTERS}
+         "switching_base_hz", "fundamentals", "thd_of", "response", "rms", "peak",
+         *SIGNALS, *COUNTERS}
 _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
 
@@ -101,6 +104,8 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
                               f"metrics.fundamentals.{key}")
         out.append((f"metrics.fundamentals.{key}", value[0]))
     out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
+    for table in ("rms", "peak"):
+        out += [(f"metrics.{table}.{k}", v) for k, v in spec.get(table, {}).items()]
     resp = spec.get("response")
     if resp is not None:
         if not isinstance(resp, dict) or not {"signal", "at", "band"} <= set(resp) \
@@ -213,6 +218,10 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
             put(["response_s"], lambda: m.settling_time(t, err, resp["at"], 0.0, resp["band"], band=1.0))
     for key, ref in spec.get("means", {}).items():
         out[key] = float(np.mean(data[w, col[ref]]))
+    for key, ref in spec.get("rms", {}).items():  # RMS over the steady window
+        out[key] = float(np.sqrt(np.mean(data[w, col[ref]] ** 2)))
+    for key, ref in spec.get("peak", {}).items():  # largest magnitude over the steady window
+        out[key] = float(np.max(np.abs(data[w, col[ref]])))
     step = spec.get("step")
     if step:
         y = data[:, col[step["signal"]]]

@@ -51,6 +51,7 @@ BUILTIN = {
     "chb_mpc": "chb_mpc",
     "chb_hybrid": "chb_hybrid",
     "npc_b2b": "npc_b2b",
+    "npc_mpc": "npc_mpc",
 }
 
 _CORE_PACKAGES = ("plants", "controllers")

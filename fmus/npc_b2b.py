@@ -18,7 +18,9 @@ _OUTPUTS = (("ia_m", "A", "machine phase a current, out of the machine"),
             ("Vdc1", "V", "upper DC-link capacitor voltage (P to O)"),
             ("Vdc2", "V", "lower DC-link capacitor voltage (O to N)"),
             ("V_O", "V", "neutral-point imbalance Vdc1 - Vdc2"),
-            ("P", "W", "active power into the grid (eq. 7)"), ("Q", "W", "reactive power (eq. 7), var"))
+            ("P", "W", "active power into the grid (eq. 7)"), ("Q", "W", "reactive power (eq. 7), var"),
+            ("v_ga", "V", "grid phase a voltage"), ("v_gb", "V", "grid phase b voltage"),
+            ("v_gc", "V", "grid phase c voltage"))
 
 
 class NpcBackToBackPlant(CoreSlave):

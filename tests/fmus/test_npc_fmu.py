@@ -29,3 +29,27 @@ def test_npc_b2b_fmu_equals_core(built):
         assert fmu.getInteger([vr[f"n_com_S{j}"] for j in range(1, 25)]) == list(o["n_com"])
     fmu.terminate()
     free_instance(fmu)
+
+
+def test_npc_mpc_fmu_equals_core(built):
+    from controllers.npc_mpc import SequentialMpc
+
+    fmu, vr = open_fmu(built["npc_mpc"])
+    core = SequentialMpc()
+    plant = NpcBackToBack(omega_m0=100.0, h_int=10e-6)
+    names = ("ia_m", "ib_m", "ic_m", "theta_e", "omega_m", "ia_g", "ib_g", "ic_g",
+             "v_ga", "v_gb", "v_gc", "Vdc1", "Vdc2")
+    s_m = s_g = (0, 0, 0)
+    for k in range(60):
+        o = plant.outputs()
+        meas = {n: o[n] for n in names}
+        meas["Te_ref"] = 15.0
+        fmu.setReal([vr[n] for n in meas], list(meas.values()))
+        fmu.doStep(k * TS, TS)
+        got = fmu.getInteger([vr[f"s{x}_{s}"] for s in "mg" for x in "abc"])
+        new = core.step(meas, k * TS)
+        assert got == [int(v) for v in (*new[0], *new[1])], k
+        plant.step(s_m, s_g, 15.0, k * TS, TS)
+        s_m, s_g = new  # one sample of delay
+    fmu.terminate()
+    free_instance(fmu)
