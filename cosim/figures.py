@@ -33,6 +33,10 @@ the error against the recorded reference. Three optional sub-tables cover drives
     fsw_meas_hz = "ctrl.fsw"
     [metrics.rms]                    # RMS over the steady window, likewise
     [metrics.peak]                   # largest magnitude over the steady window, likewise
+    [metrics.rmse]                   # RMS error: key -> [signal, value or signal]
+    te_rmse_Nm = ["plant.Te", 20.0]
+    [metrics.fsw]                    # turn-ons per device per second of a group of counters
+    fsw_machine_hz = ["plant.n_on_S1", "plant.n_on_S2"]
 
 and for multilevel converters (paper 001)::
 
@@ -64,6 +68,7 @@ SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
          "switching_base_hz", "fundamentals", "thd_of", "response", "rms", "peak",
+         "rmse", "fsw",
          *SIGNALS, *COUNTERS}
 _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
@@ -106,6 +111,17 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
     out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
     for table in ("rms", "peak"):
         out += [(f"metrics.{table}.{k}", v) for k, v in spec.get(table, {}).items()]
+    for key, value in spec.get("rmse", {}).items():
+        if not (isinstance(value, list) and len(value) == 2 and isinstance(value[0], str)):
+            raise ConfigError(f"expected ['instance.variable', reference value or signal], got {value!r}",
+                              file, f"metrics.rmse.{key}")
+        out.append((f"metrics.rmse.{key}", value[0]))
+        if isinstance(value[1], str):
+            out.append((f"metrics.rmse.{key}", value[1]))
+    for key, value in spec.get("fsw", {}).items():
+        if not isinstance(value, list):
+            raise ConfigError("expected a list of turn-on counters", file, f"metrics.fsw.{key}")
+        out += [(f"metrics.fsw.{key}[{i}]", r) for i, r in enumerate(value)]
     resp = spec.get("response")
     if resp is not None:
         if not isinstance(resp, dict) or not {"signal", "at", "band"} <= set(resp) \
@@ -222,6 +238,12 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         out[key] = float(np.sqrt(np.mean(data[w, col[ref]] ** 2)))
     for key, ref in spec.get("peak", {}).items():  # largest magnitude over the steady window
         out[key] = float(np.max(np.abs(data[w, col[ref]])))
+    for key, (sig, ref) in spec.get("rmse", {}).items():  # RMS error against a value or a signal
+        r = data[w, col[ref]] if isinstance(ref, str) else ref
+        out[key] = m.rms_error(data[w, col[sig]], r)
+    for key, counters in spec.get("fsw", {}).items():  # turn-ons per device per second, a group
+        idx = [col[r] for r in counters]
+        put([key], m.switching_frequency, data[w.start, idx], data[-1, idx], duration)
     step = spec.get("step")
     if step:
         y = data[:, col[step["signal"]]]

@@ -246,7 +246,48 @@ def _paper_001() -> Paper:
                  "Tables 2, 5, 6 and Fig. 8, 17, 18", cases, notes)
 
 
-PAPERS = {"002": _paper_002, "000": _paper_000, "001": _paper_001}
+def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5)) -> Paper:
+    """Fig. 6, 7, 9, 10 of 003 are trends over N_h and N_k, not numbers: ``paper`` is empty
+    and the notes state the trends; ``table.csv`` holds our data for each point."""
+    figs = [Cell("machine current THD, harmonics 2..50 (Fig. 6, 10d)", "%", None, "thd_h50_pct"),
+            Cell("machine current THD, band to 10 kHz", "%", None, "thd_full_pct"),
+            Cell("RMSE of the torque (Fig. 9a, 10e)", "N m", None, "te_rmse_Nm"),
+            Cell("RMSE of the reactive power (Fig. 9b, 10a)", "var", None, "q_rmse_var"),
+            Cell("RMSE of V_O (Fig. 9c, 10g)", "V", None, "vo_rmse_V"),
+            Cell("max |V_O|", "V", None, "vo_max_V"),
+            Cell("switching frequency per device, machine side (Fig. 9d, 10f)", "Hz", None, "fsw_machine_hz"),
+            Cell("switching frequency per device, grid side (Fig. 10c)", "Hz", None, "fsw_grid_hz"),
+            Cell("visited nodes per step, machine + grid, mean (Fig. 7)", "", None, "visited_mean")]
+    cases = [Case(f"{method}, N_h = {nh}, N_k = N_l = 5", "npc-steady",
+                  [f"method={method}", f"N_h={nh}", "N_k=5"], figs)
+             for method in ("sequential", "standard", "linearised") for nh in horizons]
+    cases += [Case(f"sequential, N_h = {nh}, N_k = N_l = {nk}", "npc-steady",
+                   ["method=sequential", f"N_h={nh}", f"N_k={nk}"], figs)
+              for nh in nk_horizons for nk in nks if nk != 5 and nh in horizons]
+    notes = [
+        "Set-up: Table I of 003, 1125 rpm, a prescribed driving torque of 20 N m and the same "
+        "torque reference (our operating point), DC link 700 V pre-charged, Ts = 50 us with a "
+        "one-sample delay compensated, lambda = 0.1 and lambda_V = 0.02 on per-unit costs (one "
+        "base for both sides: 1 A and sqrt(3/2) E x 1 A), the plant's RK4 at 10 us; figures "
+        "over 9 electrical periods (0.16 s) after 40 ms.",
+        "The paper gives these results as curves (Fig. 6, 7, 9, 10), not numbers: the paper "
+        "column is empty. Its trends: current THD falls with N_h (Fig. 6); visited nodes grow "
+        "far more slowly than 27^N_h (Fig. 7); torque and Q errors are low for N_h > 3, larger "
+        "N_k degrades them at short horizons; small N_k degrades the DC-link balance (Fig. 9); "
+        "for N_h = 5 the three methods perform alike, N_k = 5 gives the lowest V_O error "
+        "(Fig. 10).",
+        "Sequential pair selection minimises J_m + J_n + lambda_V J_O over the N_k x N_l "
+        "first-step pairs (eq. 29); the literal eq. 33 (least V_O first) is available as "
+        "ctrl stage2 = vo: it holds V_O within +-0.2 V but doubles the switching frequency.",
+        "Rotation over the horizon: predicted in alpha-beta with the reference and the grid "
+        "voltage rotated step by step (speed frozen, angle not), so eq. 21-22's frozen "
+        "matrices are exact here. The turbine of eq. 9-10 is left out (no C_p curve given).",
+    ]
+    return Paper("003", "Multistep sequential MPC of a 3L-NPC back-to-back PMSG (paper 003), "
+                 "Fig. 6, 7, 9, 10 (trends)", cases, notes)
+
+
+PAPERS = {"002": _paper_002, "000": _paper_000, "001": _paper_001, "003": _paper_003}
 
 
 def _fmt(v) -> str:
@@ -263,7 +304,14 @@ def reproduce(key: str, out: Path, workers: int | None = None, scheduler: str | 
 
     if key not in PAPERS:
         raise ConfigError(f"unknown paper {key!r}; expected one of {', '.join(PAPERS)}")
-    paper = PAPERS[key]()
+    return reproduce_paper(PAPERS[key](), out, workers, scheduler, progress)
+
+
+def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, scheduler: str | None = None,
+                    progress: bool = True) -> list[dict]:
+    """As :func:`reproduce`, for a :class:`Paper` built by hand (a subset of cases, say)."""
+    from cosim import sweep
+
     out = Path(out)
     points = [sweep.Point(i, case.scenario, case.sets, {"case": case.name}, case.name)
               for i, case in enumerate(paper.cases)]

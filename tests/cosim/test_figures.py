@@ -63,3 +63,15 @@ def test_fundamentals_thd_of_asfs_and_response():
     assert m["thd_vc1_h50_pct"] == pytest.approx(100 * 3.0 / 22.5, rel=1e-12)
     assert m["commutations_device_pu"] == pytest.approx(20.0, rel=1e-3)  # 1000 Hz / 50 Hz
     assert m["response_s"] == pytest.approx(1e-3 * math.log(0.5 / 0.15), abs=DT)  # exp decay to the band
+
+
+def test_rmse_and_fsw_groups():
+    t = np.arange(4001) * DT
+    te = 20.0 + 0.5 * np.sin(2 * np.pi * 1000 * t)  # 0.5 N m ripple: RMSE 0.5/sqrt(2)
+    n1, n2 = np.floor(t * 2000.0), np.floor(t * 500.0)
+    cols = ["time", "p.Te", "p.n1", "p.n2"]
+    spec = {"f1": F1, "periods": 5, "rmse": {"te_rmse_Nm": ["p.Te", 20.0]},
+            "fsw": {"fsw_a_hz": ["p.n1"], "fsw_b_hz": ["p.n2"]}}
+    m = figures.compute(spec, cols, np.column_stack([t, te, n1, n2]))
+    assert m["te_rmse_Nm"] == pytest.approx(0.5 / math.sqrt(2), rel=1e-9)  # whole periods of the ripple
+    assert m["fsw_a_hz"] == pytest.approx(2000.0, rel=1e-3) and m["fsw_b_hz"] == pytest.approx(500.0, rel=1e-3)

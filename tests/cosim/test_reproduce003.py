@@ -1,0 +1,55 @@
+"""`cosim reproduce 003` in a short version (N_h = 1, 2; N_k = 1, 5, 10 at N_h = 1): the
+trends of paper 003's Fig. 7, 9, 10 that hold at these horizons. The full sweep (N_h up to
+5) is the slow test below and the `cosim reproduce 003` command."""
+import csv
+
+import pytest
+
+from cosim import reproduce
+
+
+def table(rows):
+    return {(r["case"], r["quantity"]): r["ours"] for r in rows}
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    paper = reproduce._paper_003(horizons=(1, 2), nks=(1, 10), nk_horizons=(1,))
+    out = tmp_path_factory.mktemp("rep003")
+    return out, table(reproduce.reproduce_paper(paper, out, progress=False))
+
+
+VO, NODES = "RMSE of V_O (Fig. 9c, 10g)", "visited nodes per step, machine + grid, mean (Fig. 7)"
+
+
+def test_sequential_balances_the_dc_link_better_than_the_standard_decoder(short):
+    t = short[1]
+    for nh in (1, 2):
+        seq = t[(f"sequential, N_h = {nh}, N_k = N_l = 5", VO)]
+        assert seq < 0.5 * t[(f"standard, N_h = {nh}, N_k = N_l = 5", VO)]
+        assert seq < t[(f"linearised, N_h = {nh}, N_k = N_l = 5", VO)]
+
+
+def test_small_nk_degrades_the_balance(short):
+    t = short[1]  # 003, Fig. 9c: small N_k lower the DC-link balance performance
+    assert t[("sequential, N_h = 1, N_k = N_l = 1", VO)] > t[("sequential, N_h = 1, N_k = N_l = 5", VO)]
+
+
+def test_visited_nodes_grow_with_horizon_and_nk_but_far_below_27_to_the_nh(short):
+    t = short[1]
+    n1, n2 = (t[(f"sequential, N_h = {nh}, N_k = N_l = 5", NODES)] for nh in (1, 2))
+    assert n1 < n2 < 2 * 27 ** 2 / 4  # machine + grid, against 2 x 729 leaves at N_h = 2
+    assert t[("sequential, N_h = 1, N_k = N_l = 1", NODES)] < n1 < t[("sequential, N_h = 1, N_k = N_l = 10", NODES)]
+
+
+def test_table_format(short):
+    with open(short[0] / "table.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 8 * 9
+
+
+@pytest.mark.slow
+def test_full_reproduce_003(tmp_path):
+    t = table(reproduce.reproduce("003", tmp_path, progress=False))
+    for nh in range(1, 6):
+        assert t[(f"sequential, N_h = {nh}, N_k = N_l = 5", VO)] < t[(f"standard, N_h = {nh}, N_k = N_l = 5", VO)]
