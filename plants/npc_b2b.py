@@ -137,7 +137,7 @@ from __future__ import annotations
 
 import math
 
-from plants.params import ParameterError, check_range
+from plants.params import ParameterError, check_range, check_whole
 from plants.switching import (THREE_LEVEL_STATES, ThreeLevelSwitchCounter,
                               check_three_level_states)
 
@@ -235,7 +235,7 @@ class NpcBackToBack:
         self.Rs = check_range("Rs", self.Rs, 0.0, unit="ohm")
         self.Ls = check_range("Ls", self.Ls, 0.0, lo_open=True, unit="H")
         self.psi_pm = check_range("psi_pm", self.psi_pm, 0.0, unit="Wb")
-        self.p = self._check_pole_pairs(self.p)
+        self.p = check_whole("p", self.p)
         self.Rg = check_range("Rg", self.Rg, 0.0, unit="ohm")
         self.Lg = check_range("Lg", self.Lg, 0.0, lo_open=True, unit="H")
         self.E = check_range("E", self.E, 0.0, math.inf, hi_open=True, unit="V")
@@ -255,16 +255,6 @@ class NpcBackToBack:
         self._precompute()
         if self._fresh:
             self._set_initial()
-
-    @staticmethod
-    def _check_pole_pairs(value):
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = math.nan
-        if not (math.isfinite(v) and v >= 1.0 and v == int(v)):
-            raise ParameterError("p", value, "{1, 2, 3, ...}")
-        return int(v)
 
     def _precompute(self):
         Ls, Lg, C, J = self.Ls, self.Lg, self.C, self.J

@@ -36,3 +36,15 @@ def check_range(name: str, value: float, lo: float = -math.inf, hi: float = math
         right = ")" if hi_open or hi == math.inf else "]"
         raise ParameterError(name, value, f"{left}{lo:g}, {hi:g}{right}", unit)
     return v
+
+
+def check_whole(name: str, value, lo: int = 1) -> int:
+    """Return ``int(value)`` for a whole number ``>= lo`` (pole pairs, cells, horizons),
+    or raise :class:`ParameterError` naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and v >= lo and v == int(v)):
+        raise ParameterError(name, value, "{" + f"{lo}, {lo + 1}, {lo + 2}, ..." + "}")
+    return int(v)

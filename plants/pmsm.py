@@ -100,7 +100,7 @@ from __future__ import annotations
 import math
 
 from plants.frames import clarke_amplitude, inverse_clarke_amplitude, inverse_park
-from plants.params import ParameterError, check_range
+from plants.params import ParameterError, check_range, check_whole
 from plants.switching import CountedSwitches, TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages
 
 _TWO_PI = 2.0 * math.pi
@@ -209,7 +209,7 @@ class Pmsm(CountedSwitches):
         self.Ld = check_range("Ld", self.Ld, 0.0, lo_open=True, unit="H")
         self.Lq = check_range("Lq", self.Lq, 0.0, lo_open=True, unit="H")
         self.psi_pm = check_range("psi_pm", self.psi_pm, 0.0, unit="Wb")
-        self.p = self._check_pole_pairs(self.p)
+        self.p = check_whole("p", self.p)
         self.J = check_range("J", self.J, 0.0, lo_open=True, unit="kg m^2")
         self.B = check_range("B", self.B, 0.0, unit="N m s/rad")
         self.h_int = check_range("h_int", self.h_int, 0.0, lo_open=True, unit="s")
@@ -224,16 +224,6 @@ class Pmsm(CountedSwitches):
         if self._fresh:
             self.omega_m = self.omega_m0
             self.theta_e = _wrap(self.theta_e0)
-
-    @staticmethod
-    def _check_pole_pairs(value):
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = math.nan
-        if not (math.isfinite(v) and v >= 1.0 and v == int(v)):
-            raise ParameterError("p", value, "{1, 2, 3, ...}")
-        return int(v)
 
     def _precompute(self):
         Vdc, Rs, Ld, Lq, psi, J = self.Vdc, self.Rs, self.Ld, self.Lq, self.psi_pm, self.J
