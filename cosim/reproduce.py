@@ -42,6 +42,7 @@ class Paper:
     title: str
     cases: list[Case]
     notes: list[str] = field(default_factory=list)
+    plot: object = None          # plot(out, rows) -> [paths], drawn beside table.md
 
 
 def _paper_002() -> Paper:
@@ -257,7 +258,8 @@ def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5
             Cell("max |V_O|", "V", None, "vo_max_V"),
             Cell("switching frequency per device, machine side (Fig. 9d, 10f)", "Hz", None, "fsw_machine_hz"),
             Cell("switching frequency per device, grid side (Fig. 10c)", "Hz", None, "fsw_grid_hz"),
-            Cell("visited nodes per step, machine + grid, mean (Fig. 7)", "", None, "visited_mean")]
+            Cell("visited nodes per step, machine + grid, mean (Fig. 7)", "", None, "visited_mean"),
+            Cell("controller wall time per step, mean (this machine)", "ms", None, "t_step_mean_s", 1e3)]
     cases = [Case(f"{method}, N_h = {nh}, N_k = N_l = 5", "npc-steady",
                   [f"method={method}", f"N_h={nh}", "N_k=5"], figs)
              for method in ("sequential", "standard", "linearised") for nh in horizons]
@@ -284,7 +286,40 @@ def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5
         "matrices are exact here. The turbine of eq. 9-10 is left out (no C_p curve given).",
     ]
     return Paper("003", "Multistep sequential MPC of a 3L-NPC back-to-back PMSG (paper 003), "
-                 "Fig. 6, 7, 9, 10 (trends)", cases, notes)
+                 "Fig. 6, 7, 9, 10 (trends)", cases, notes, plot=_plot_003)
+
+
+def _plot_003(out: Path, rows: list[dict]) -> list[Path]:
+    """Like Fig. 7, 9c and 6: visited nodes, V_O error and current THD against N_h."""
+    import re
+
+    from cosim.plots import plt
+
+    series: dict = {}
+    for r in rows:
+        m = re.match(r"(\w+), N_h = (\d), N_k = N_l = (\d+)", r["case"])
+        if m and r["ours"] is not None:
+            series.setdefault((r["quantity"], f"{m.group(1)}, N_k = {m.group(3)}"), []).append(
+                (int(m.group(2)), r["ours"]))
+    panels = [("visited nodes per step, machine + grid, mean (Fig. 7)", True),
+              ("RMSE of V_O (Fig. 9c, 10g)", True), ("machine current THD, harmonics 2..50 (Fig. 6, 10d)", False)]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, (q, logy) in zip(axes, panels):
+        for (qq, label), pts in sorted(series.items()):
+            if qq == q and len(pts) > 1:
+                pts.sort()
+                ax.plot([p for p, _ in pts], [v for _, v in pts], "o-", label=label)
+        ax.set_xlabel("N_h")
+        ax.set_title(q, fontsize=8)
+        if logy:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(out) / "fig7_9_10.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
 
 
 PAPERS = {"002": _paper_002, "000": _paper_000, "001": _paper_001, "003": _paper_003}
@@ -324,6 +359,8 @@ def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, schedul
             rows.append({"quantity": c.quantity, "case": case.name, "unit": c.unit, "paper": c.paper,
                          "ours": None if v is None else v * c.scale})
     _write(out, paper, rows)
+    if paper.plot:
+        paper.plot(out, rows)
     return rows
 
 

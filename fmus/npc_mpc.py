@@ -2,6 +2,7 @@
 the 3L-NPC back-to-back converter (paper 003): machine-side current and grid-side power
 control on an N_k-best sphere decoder, then the pair that balances the neutral point."""
 import math
+import time
 
 from pythonfmu import Integer, String
 
@@ -48,6 +49,13 @@ class SequentialMpcController(CoreSlave):
                     lambda: int(c.visited), kind=Integer)
         self.output("P_ref", "W", "grid active power reference from the DC-link PI", lambda: c.P_ref)
         self.output("J_total", "1", "cost of the chosen pair", lambda: 0.0 if math.isnan(c.J_total) else c.J_total)
+        self.t_step = 0.0
+        self.output("t_step", "s", "wall time of the last controller step (both searches and the "
+                    "pair selection; a computation-time measure of this host, not simulated time)",
+                    lambda: self.t_step)
 
     def step(self, t, h):
-        self.core.step({n: getattr(self, n) for n in _MEAS}, t)
+        meas = {n: getattr(self, n) for n in _MEAS}
+        t0 = time.perf_counter()
+        self.core.step(meas, t)
+        self.t_step = time.perf_counter() - t0
