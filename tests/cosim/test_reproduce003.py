@@ -45,7 +45,7 @@ def test_visited_nodes_grow_with_horizon_and_nk_but_far_below_27_to_the_nh(short
 def test_table_format(short):
     with open(short[0] / "table.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 8 * 9
+    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 8 * 10  # 8 points, 10 figures
 
 
 @pytest.mark.slow
