@@ -100,7 +100,7 @@ import math
 
 from controllers.linear import PrController
 from controllers.pspwm import PsPwm
-from controllers.references import SineRef3
+from controllers.references import SineRef3, SineReferenceParameters
 from plants.params import ParameterError, check_range
 
 #: Relative tie tolerance on the cost (our choice): ``J <= J_min + TIE_REL (1 + J_min)``.
@@ -157,7 +157,7 @@ def gates_for(u, applied):
     return tuple(out), comm
 
 
-class _ChbMpcBase:
+class _ChbMpcBase(SineReferenceParameters):
     """Shared model, reference, grid prediction and selection of both CHB controllers."""
 
     def __init__(self, n, Ts, Vdc, Lf, Rf, I_ref, f_ref, ref_instant, vg_predict):
@@ -189,27 +189,6 @@ class _ChbMpcBase:
     def Vdc(self, value):
         self._vdc = self._as_vdc(value, self.n)
 
-    @property
-    def I_ref(self):
-        """Peak of the current reference, A (takes effect immediately)."""
-        return self.reference.amplitude
-
-    @I_ref.setter
-    def I_ref(self, value):
-        self.reference.amplitude = value
-
-    @property
-    def f_ref(self):
-        """Frequency of the reference (and assumed grid frequency), Hz.
-
-        A new value takes effect at the next :meth:`step`, phase-continuous there.
-        """
-        return self.reference.frequency if self._f_pending is None else self._f_pending
-
-    @f_ref.setter
-    def f_ref(self, value):
-        self._f_pending = value
-
     def validate(self):
         """Check the parameters and precompute the model coefficients.
 
@@ -232,9 +211,7 @@ class _ChbMpcBase:
         self.Ts = check_range("Ts", self.Ts, 0.0, lo_open=True, unit="s")
         self.Lf = check_range("Lf", self.Lf, 0.0, lo_open=True, unit="H")
         self.Rf = check_range("Rf", self.Rf, 0.0, unit="ohm")
-        self.reference.amplitude = check_range("I_ref", self.I_ref, 0.0, unit="A")
-        if self._f_pending is not None:
-            self._f_pending = check_range("f_ref", self._f_pending, 0.0, unit="Hz")
+        self._check_reference_parameters()
         self._check_ref_instant()
         if self.vg_predict not in ("sine", "hold"):
             raise ParameterError("vg_predict", self.vg_predict, '{"sine", "hold"}')
@@ -337,9 +314,7 @@ class _ChbMpcBase:
         return self.gates
 
     def _apply_pending(self, t):
-        if self._f_pending is not None:
-            self.reference.set_frequency(self._f_pending, t)
-            self._f_pending = None
+        if self._apply_pending_frequency(t):
             self._on_frequency()
 
     def _on_frequency(self):

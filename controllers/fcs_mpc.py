@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 
-from controllers.references import SineRef3
+from controllers.references import SineRef3, SineReferenceParameters
 from plants.params import check_range
 from plants.switching import TWO_LEVEL_STATES, commutations, two_level_voltage_vectors
 
@@ -81,7 +81,7 @@ _TIE_ORDER = tuple(
 _INDEX = {s: j for j, s in enumerate(TWO_LEVEL_STATES)}
 
 
-class FcsMpc:
+class FcsMpc(SineReferenceParameters):
     """Classical FCS-MPC of paper 002 (eq. 9-11), optionally with two-step prediction.
 
     Parameters
@@ -126,31 +126,6 @@ class FcsMpc:
         self.validate()
         self.reset()
 
-    # -- parameters -------------------------------------------------------------------
-
-    @property
-    def I_ref(self):
-        """Peak of the current reference, A (takes effect immediately)."""
-        return self.reference.amplitude
-
-    @I_ref.setter
-    def I_ref(self, value):
-        self.reference.amplitude = value
-
-    @property
-    def f_ref(self):
-        """Frequency of the current reference, Hz.
-
-        A new value takes effect at the next :meth:`step` (at its ``t_k``), with the
-        reference phase continuous there: the FMU sets parameters between steps, so the
-        next sample instant is the instant of the change.
-        """
-        return self.reference.frequency if self._f_pending is None else self._f_pending
-
-    @f_ref.setter
-    def f_ref(self, value):
-        self._f_pending = value
-
     def validate(self):
         """Check the parameters and precompute the prediction coefficients.
 
@@ -167,9 +142,7 @@ class FcsMpc:
         self.R = check_range("R", self.R, 0.0, unit="ohm")
         self.L = check_range("L", self.L, 0.0, lo_open=True, unit="H")
         self.Vdc = check_range("Vdc", self.Vdc, 0.0, lo_open=True, unit="V")
-        self.reference.amplitude = check_range("I_ref", self.I_ref, 0.0, unit="A")
-        if self._f_pending is not None:
-            self._f_pending = check_range("f_ref", self._f_pending, 0.0, unit="Hz")
+        self._check_reference_parameters()
         self.two_step = bool(self.two_step)
         b = self.Ts / self.L
         self._a = 1.0 - self.R * b
@@ -249,9 +222,7 @@ class FcsMpc:
             (Sa, Sb, Sc), also stored in :attr:`gates`.
         """
         ref = self.reference
-        if self._f_pending is not None:
-            ref.set_frequency(self._f_pending, t)
-            self._f_pending = None
+        self._apply_pending_frequency(t)
         g = self.evaluate(i_abc, t)
         g_min = min(g)
         limit = g_min + TIE_REL * (1.0 + g_min)

@@ -126,7 +126,7 @@ from __future__ import annotations
 import math
 
 from controllers.fcs_mpc import TIE_REL, FcsMpc
-from controllers.references import SineRef3
+from controllers.references import SineRef3, SineReferenceParameters
 from plants.params import check_range
 from plants.switching import TWO_LEVEL_STATES
 
@@ -199,7 +199,7 @@ def _degenerate(g0, ga, gb):
     return tuple(1.0 / n if z else 0.0 for z in zeros)
 
 
-class FcsMpcFf:
+class FcsMpcFf(SineReferenceParameters):
     """Fixed-switching-frequency predictive current control of paper 002 (eq. 9-14).
 
     Parameters
@@ -241,10 +241,8 @@ class FcsMpcFf:
         The reference generator.
     """
 
-    # The parameters, their checks and the Euler coefficients are FcsMpc's: the same
-    # properties, and its validate() run on this object (it sets _a, _b, _bva, _bvb).
-    I_ref = FcsMpc.I_ref
-    f_ref = FcsMpc.f_ref
+    # The parameter checks and the Euler coefficients are FcsMpc's: its validate() runs on
+    # this object (it sets _a, _b, _bva, _bvb); I_ref and f_ref come from the mixin.
 
     def __init__(self, Ts=100e-6, R=10.0, L=10e-3, Vdc=520.0, I_ref=10.0, f_ref=50.0,
                  two_step=False, cost_with_zero=False):
@@ -383,9 +381,7 @@ class FcsMpcFf:
             For a non-finite measurement (the costs are then NaN); the outputs are unchanged.
         """
         ref = self.reference
-        if self._f_pending is not None:
-            ref.set_frequency(self._f_pending, t)
-            self._f_pending = None
+        self._apply_pending_frequency(t)
         g = self._costs(i_abc, t)
         sectors = self._sector_costs(g)
         costs = [s[3] for s in sectors]

@@ -1,6 +1,6 @@
 """Reference generators for the current controllers.
 
-Time is always an argument: nothing here reads a clock. Knows nothing of plants or FMI.
+Time is always an argument: nothing here reads a clock. Knows nothing of plant models or FMI.
 
 :class:`SineRef3` is a balanced three-phase sinusoid (positive sequence)::
 
@@ -110,3 +110,48 @@ class SineRef3:
         th = self._theta0 + self._w * (t - self._t0)
         A = self.amplitude
         return A * math.sin(th), -A * math.cos(th)
+
+
+class SineReferenceParameters:
+    """Mixin: the tunable ``I_ref`` (peak, A) and ``f_ref`` (Hz) of a controller that owns a
+    :class:`SineRef3`-like ``self.reference``.
+
+    ``I_ref`` takes effect at once. A new ``f_ref`` is held as pending and applied at the
+    controller's next sample (:meth:`_apply_pending_frequency` at its ``t_k``), with the
+    reference phase continuous there: an FMU sets parameters between steps, so the next
+    sample instant is the instant of the change. The controller's ``validate()`` calls
+    :meth:`_check_reference_parameters`.
+    """
+
+    _f_pending = None
+
+    @property
+    def I_ref(self):
+        """Peak of the current reference, A (takes effect immediately)."""
+        return self.reference.amplitude
+
+    @I_ref.setter
+    def I_ref(self, value):
+        self.reference.amplitude = value
+
+    @property
+    def f_ref(self):
+        """Frequency of the current reference, Hz (takes effect at the next sample)."""
+        return self.reference.frequency if self._f_pending is None else self._f_pending
+
+    @f_ref.setter
+    def f_ref(self, value):
+        self._f_pending = value
+
+    def _check_reference_parameters(self):
+        self.reference.amplitude = check_range("I_ref", self.I_ref, 0.0, unit="A")
+        if self._f_pending is not None:
+            self._f_pending = check_range("f_ref", self._f_pending, 0.0, unit="Hz")
+
+    def _apply_pending_frequency(self, t) -> bool:
+        """Apply a pending ``f_ref`` at ``t``; True if there was one."""
+        if self._f_pending is None:
+            return False
+        self.reference.set_frequency(self._f_pending, t)
+        self._f_pending = None
+        return True
