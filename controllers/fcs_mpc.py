@@ -64,20 +64,13 @@ import math
 
 from controllers.references import SineRef3, SineReferenceParameters
 from plants.params import check_range
-from plants.switching import TWO_LEVEL_STATES, commutations, two_level_voltage_vectors
+from plants.switching import TIE_ORDER, TWO_LEVEL_STATES, two_level_voltage_vectors
 
 _SQRT3 = math.sqrt(3.0)
 
 #: Relative tie tolerance on the cost (our choice): ``g <= g_min + TIE_REL (1 + g_min)``.
 TIE_REL = 1e-12
 
-# For each previous state, the candidates ordered by (commutations from it, Table I
-# index): the first one within the tie tolerance of the minimum is the choice.
-_TIE_ORDER = tuple(
-    tuple(sorted(range(8), key=lambda j, p=p: (
-        commutations(TWO_LEVEL_STATES[p], TWO_LEVEL_STATES[j]), j)))
-    for p in range(8)
-)
 _INDEX = {s: j for j, s in enumerate(TWO_LEVEL_STATES)}
 
 
@@ -226,7 +219,7 @@ class FcsMpc(SineReferenceParameters):
         g = self.evaluate(i_abc, t)
         g_min = min(g)
         limit = g_min + TIE_REL * (1.0 + g_min)
-        for j in _TIE_ORDER[self.index]:
+        for j in TIE_ORDER[self.index]:
             if g[j] <= limit:
                 break
         self.index = j

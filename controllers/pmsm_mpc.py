@@ -169,11 +169,11 @@ from __future__ import annotations
 
 import math
 
-from controllers.fcs_mpc import TIE_REL, _TIE_ORDER
+from controllers.fcs_mpc import TIE_REL
 from controllers.measurement import Measurement
 from plants.frames import clarke_amplitude, inverse_clarke_amplitude, inverse_park, park
 from plants.params import ParameterError, check_range
-from plants.switching import TWO_LEVEL_STATES, commutations, two_level_voltage_vectors
+from plants.switching import TIE_ORDER, TWO_LEVEL_STATES, commutations, two_level_voltage_vectors
 
 _INDEX = {s: j for j, s in enumerate(TWO_LEVEL_STATES)}
 
@@ -605,7 +605,7 @@ class _PmsmDmpc:
         g = self._costs(ji, counter.K_u, counter.K_d, mode)
         g_min = min(g)
         limit = g_min + TIE_REL * (1.0 + g_min)
-        for j in _TIE_ORDER[applied]:
+        for j in TIE_ORDER[applied]:
             if g[j] <= limit:
                 break
         self.index = j

@@ -359,3 +359,13 @@ class CountedSwitches:
     @property
     def n_com(self):
         return self._sw.n_com
+
+
+#: For each applied two-level state (Table I index), the 8 states ordered by (leg
+#: commutations from it, Table I index): the predictive controllers' tie order, where the
+#: first state within the tie tolerance of the minimum cost is the choice.
+TIE_ORDER = tuple(
+    tuple(sorted(range(8), key=lambda j, p=p: (
+        commutations(TWO_LEVEL_STATES[p], TWO_LEVEL_STATES[j]), j)))
+    for p in range(8)
+)
