@@ -22,7 +22,11 @@ A config (one file per experiment; built-in scenarios live in ``cosim/scenarios/
 
     [[connections]]
     from = "ctrl.Sa"             # split on the first dot: instance, variable
-    to = "plant.Sa"
+    to = "plant.Sa"              # (so "plant.inverter.S[1]" is variable "inverter.S[1]")
+    factor = 1.0                 # optional, SSP's linear transformation:
+    offset = 0.0                 #   to = factor * from + offset (Real/Integer only)
+    threshold = 0.5              # optional: to a Boolean input, true when the (transformed)
+                                 # value > threshold (default 0.5); see cosim.convert
 
     [[events]]
     at = 0.05                    # s, a whole number of ticks
@@ -60,6 +64,7 @@ DEFAULT_TICK = 1e-9
 _KNOWN_TOP = {"description", "stop_time", "tick", "align_events", "variables", "fmus",
               "connections", "events", "record", "metrics", "plots"}
 _KNOWN_FMU = {"name", "fmu", "step", "delay", "start"}
+_KNOWN_CONNECTION = {"from", "to", "factor", "offset", "threshold"}
 
 
 @dataclass
@@ -78,6 +83,13 @@ class Connection:
     src: tuple[str, str]
     dst: tuple[str, str]
     key: str
+    factor: float = 1.0
+    offset: float = 0.0
+    threshold: float | None = None   # None: the default of cosim.convert for Boolean inputs
+
+    @property
+    def transformed(self) -> bool:
+        return self.factor != 1.0 or self.offset != 0.0
 
 
 @dataclass
@@ -316,7 +328,19 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
         key = f"connections[{i}]"
         if not isinstance(c, dict) or "from" not in c or "to" not in c:
             raise ConfigError("expected a table with 'from' and 'to'", file, key)
-        connections.append(Connection(ref(c["from"], f"{key}.from"), ref(c["to"], f"{key}.to"), key))
+        bad = set(c) - _KNOWN_CONNECTION
+        if bad:
+            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_CONNECTION))}", file,
+                              f"{key}.{sorted(bad)[0]}")
+        nums = {}
+        for k in ("factor", "offset", "threshold"):
+            if k in c:
+                v = c[k]
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ConfigError(f"expected a finite number, got {v!r}", file, f"{key}.{k}")
+                nums[k] = float(v)
+        connections.append(Connection(ref(c["from"], f"{key}.from"), ref(c["to"], f"{key}.to"), key,
+                                      **nums))
     seen = {}
     for c in connections:
         if c.dst in seen:

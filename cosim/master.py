@@ -16,8 +16,9 @@ an event time), in this order:
    instantaneous, as in paper 002's simulation) get their inputs, step and have their
    outputs read at once, in dependency order, so the FMUs stepped after them see the new
    outputs from ``t`` on;
-4. the other FMUs due at ``t`` get their inputs (one ``fmi2Set*`` per type, only if a
-   value changed), in an order where an FMU whose outputs depend on its inputs (FMI
+4. the other FMUs due at ``t`` get their inputs (through a connection's linear
+   transformation and type conversion, :mod:`cosim.convert`; one ``fmi2Set*`` per type,
+   only if a value changed), in an order where an FMU whose outputs depend on its inputs (FMI
    ``ModelStructure`` dependencies) comes before the FMUs it feeds and has those outputs
    read again at once;
 5. a result row is recorded if ``t`` is on the record grid: the values in effect at ``t``;
@@ -50,6 +51,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
 
+from cosim import convert
 from cosim.config import Config
 from cosim.errors import FmuError
 
@@ -73,6 +75,7 @@ class _Inst:
     outs: dict = field(default_factory=dict)    # type -> (vr array, value array, n, names)
     ins: dict = field(default_factory=dict)
     links: list = field(default_factory=list)   # (src value array, i, dst value array, j)
+    xlinks: list = field(default_factory=list)  # the same + a conversion (cosim.convert)
     gets: list = field(default_factory=list)
     gets_linked: list = field(default_factory=list)  # the connected outputs only
     sets: list = field(default_factory=list)
@@ -186,10 +189,17 @@ class Master:
                 inst.last_set.append(None)
         for c in cfg.connections:
             src, dst = self.insts[c.src[0]], self.insts[c.dst[0]]
-            typ = variable_map(src.md)[c.src[1]].type
-            _, sval, _, snames = src.outs[typ]
-            _, dval, _, dnames = dst.ins[typ]
-            dst.links.append((sval, snames.index(c.src[1]), dval, dnames.index(c.dst[1])))
+            styp = variable_map(src.md)[c.src[1]].type
+            dtyp = variable_map(dst.md)[c.dst[1]].type
+            _, sval, _, snames = src.outs[styp]
+            _, dval, _, dnames = dst.ins[dtyp]
+            link = (sval, snames.index(c.src[1]), dval, dnames.index(c.dst[1]))
+            fn = convert.converter(styp, dtyp, c.factor, c.offset, c.threshold,
+                                   f"{'.'.join(c.src)} -> {'.'.join(c.dst)}")
+            if fn is None:
+                dst.links.append(link)
+            else:
+                dst.xlinks.append(link + (fn,))
 
     def _set_value(self, inst: _Inst, name: str, value):
         v = variable_map(inst.md)[name]
@@ -313,6 +323,8 @@ class Master:
         comp = inst.comp
         for sval, i, dval, j in inst.links:
             dval[j] = sval[i]
+        for sval, i, dval, j, fn in inst.xlinks:
+            dval[j] = fn(sval[i])
         # an FMU keeps its inputs until set again: set only what changed
         # (gates change once per sample at most, the plant steps several times per sample)
         changed = False

@@ -22,6 +22,7 @@ from fmpy import read_model_description
 
 from cosim import figures
 from cosim.config import Config
+from cosim import convert
 from cosim.errors import ConfigError, CosimError, FmuError
 from cosim.master import Master, _is_controller, variable_map
 from cosim.recorder import CsvRecorder, grid_rows, read_csv
@@ -105,11 +106,10 @@ def check(cfg: Config, mds: dict) -> None:
             raise ConfigError(f"'to' must be an input; {'.'.join(c.dst)} is an {dst.causality}"
                               + (" (output-to-output connection)" if dst.causality == "output" else ""),
                               f, f"{c.key}.to")
-        if src.type != dst.type:
-            raise ConfigError(f"type mismatch: {'.'.join(c.src)} is {src.type}, "
-                              f"{'.'.join(c.dst)} is {dst.type}", f, c.key)
-        if src.type not in ("Real", "Integer", "Boolean"):
-            raise ConfigError(f"{src.type} connections are not supported", f, c.key)
+        why = convert.problem(src.type, dst.type, c.transformed, c.threshold)
+        if why:
+            raise ConfigError(f"{'.'.join(c.src)} ({src.type}) -> {'.'.join(c.dst)} ({dst.type}): "
+                              f"{why}", f, c.key)
     driven = {c.dst: c.key for c in cfg.connections}
     for e in cfg.events:
         v = lookup(*e.target, f"{e.key}.set")
@@ -223,7 +223,7 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
         "config": cfg.raw, "variables": cfg.variables, "versions": _versions(),
         "tick_s": cfg.tick, "stop_time_s": cfg.t(cfg.stop),
         "fmus": {}, "controllers": {}, "connections": [
-            {"from": ".".join(c.src), "to": ".".join(c.dst)} for c in cfg.connections],
+            _connection_info(c) for c in cfg.connections],
         "events": [{"at_s": cfg.t(e.at), "set": ".".join(e.target), "value": e.value} for e in cfg.events],
     }
     for spec in cfg.fmus:
@@ -288,6 +288,15 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
             info["plots_error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
     _write(out, info)
+    return info
+
+
+def _connection_info(c) -> dict:
+    info = {"from": ".".join(c.src), "to": ".".join(c.dst)}
+    if c.transformed:
+        info.update(factor=c.factor, offset=c.offset)
+    if c.threshold is not None:
+        info["threshold"] = c.threshold
     return info
 
 
