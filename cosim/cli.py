@@ -5,6 +5,7 @@ Exit status: 0 success; 1 a run failed (or ``validate`` found problems); 2 bad i
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -282,5 +283,19 @@ def main(argv=None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The ``cosim`` command: :func:`main`, then exit without finalising the interpreter.
+
+    pythonfmu 0.7.0 FMUs embed the interpreter they run in; their libraries' exit-time
+    clean-up can corrupt the heap of a Python host once the run is over ("corrupted
+    double-linked list", exit status 134 in about half the runs of npc-startup on this
+    machine; PythonFMU issue #228). Every file is closed by then: flush and leave.
+    """
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

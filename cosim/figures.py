@@ -33,8 +33,10 @@ the error against the recorded reference. Three optional sub-tables cover drives
     fsw_meas_hz = "ctrl.fsw"
     [metrics.rms]                    # RMS over the steady window, likewise
     [metrics.peak]                   # largest magnitude over the steady window, likewise
-    [metrics.rmse]                   # RMS error: key -> [signal, value or signal]
-    te_rmse_Nm = ["plant.Te", 20.0]
+    [metrics.rmse]                   # RMS error: key -> [signal, value or signal (, factor)]
+    te_rmse_Nm = ["plant.Te", 20.0]  # a factor scales the reference: ["a.y", "b.y_ref", -1.0]
+    [metrics.peak_run]               # largest magnitude over the whole run (transients)
+    [metrics.rmse_run]               # RMS error over the whole run, as [metrics.rmse]
     [metrics.fsw]                    # turn-ons per device per second of a group of counters
     fsw_machine_hz = ["plant.n_on_S1", "plant.n_on_S2"]
 
@@ -48,7 +50,7 @@ and for multilevel converters (paper 001)::
     vo = "plant.v_o"                 # -> thd_vo_h50_pct, thd_vo_full_pct
     [metrics.response]               # response to a reference step
     signal = "plant.i_f"
-    reference = "ctrl.i_ref"
+    reference = "ctrl.i_ref"         # a signal, or a number (a constant set-point)
     at = 0.105                       # s
     band = 0.15                      # -> response_s: the last exit of |signal - reference|
                                      #    (averaged over `average` s, default 0) from the band
@@ -68,7 +70,7 @@ SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
          "switching_base_hz", "fundamentals", "thd_of", "response", "rms", "peak",
-         "rmse", "fsw",
+         "rmse", "fsw", "peak_run", "rmse_run",
          *SIGNALS, *COUNTERS}
 _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
@@ -109,15 +111,18 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
                               f"metrics.fundamentals.{key}")
         out.append((f"metrics.fundamentals.{key}", value[0]))
     out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
-    for table in ("rms", "peak"):
+    for table in ("rms", "peak", "peak_run"):
         out += [(f"metrics.{table}.{k}", v) for k, v in spec.get(table, {}).items()]
-    for key, value in spec.get("rmse", {}).items():
-        if not (isinstance(value, list) and len(value) == 2 and isinstance(value[0], str)):
-            raise ConfigError(f"expected ['instance.variable', reference value or signal], got {value!r}",
-                              file, f"metrics.rmse.{key}")
-        out.append((f"metrics.rmse.{key}", value[0]))
-        if isinstance(value[1], str):
-            out.append((f"metrics.rmse.{key}", value[1]))
+    for table in ("rmse", "rmse_run"):
+        for key, value in spec.get(table, {}).items():
+            if not (isinstance(value, list) and len(value) in (2, 3) and isinstance(value[0], str)
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value[2:])):
+                raise ConfigError("expected ['instance.variable', reference value or signal "
+                                  f"(, factor on the reference)], got {value!r}", file,
+                                  f"metrics.{table}.{key}")
+            out.append((f"metrics.{table}.{key}", value[0]))
+            if isinstance(value[1], str):
+                out.append((f"metrics.{table}.{key}", value[1]))
     for key, value in spec.get("fsw", {}).items():
         if not isinstance(value, list):
             raise ConfigError("expected a list of turn-on counters", file, f"metrics.fsw.{key}")
@@ -129,8 +134,12 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
             raise ConfigError("expected signal, at, band and one of reference or reference_sine "
                               "(and average, rule)", file, "metrics.response")
         out.append(("metrics.response.signal", resp["signal"]))
-        if "reference" in resp:
+        if isinstance(resp.get("reference"), str):
             out.append(("metrics.response.reference", resp["reference"]))
+        elif "reference" in resp and (isinstance(resp["reference"], bool)
+                                      or not isinstance(resp["reference"], (int, float))):
+            raise ConfigError(f"expected 'instance.variable' or a number, got {resp['reference']!r}",
+                              file, "metrics.response.reference")
     means = spec.get("means", {})
     if not isinstance(means, dict):
         raise ConfigError("expected a table of key = 'instance.variable'", file, "metrics.means")
@@ -217,8 +226,10 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         if "reference_sine" in resp:  # the new reference, continuous (a held one lags)
             amp, freq, phase = resp["reference_sine"]
             ref = amp * np.sin(2 * np.pi * freq * t + phase)
-        else:
+        elif isinstance(resp["reference"], str):
             ref = data[:, col[resp["reference"]]]
+        else:                         # a constant set-point (a DC-link voltage, a speed)
+            ref = float(resp["reference"])
         err = np.abs(data[:, col[resp["signal"]]] - ref)
         n_avg = int(round(resp.get("average", 0.0) / dt))
         if n_avg > 1:  # a moving average over the switching ripple
@@ -238,9 +249,12 @@ def compute(spec: dict, columns: list[str], data: np.ndarray) -> dict:
         out[key] = float(np.sqrt(np.mean(data[w, col[ref]] ** 2)))
     for key, ref in spec.get("peak", {}).items():  # largest magnitude over the steady window
         out[key] = float(np.max(np.abs(data[w, col[ref]])))
-    for key, (sig, ref) in spec.get("rmse", {}).items():  # RMS error against a value or a signal
-        r = data[w, col[ref]] if isinstance(ref, str) else ref
-        out[key] = m.rms_error(data[w, col[sig]], r)
+    for key, ref in spec.get("peak_run", {}).items():  # largest magnitude over the whole run
+        out[key] = float(np.max(np.abs(data[:, col[ref]])))
+    for table, rows in (("rmse", w), ("rmse_run", slice(None))):
+        for key, (sig, ref, *factor) in spec.get(table, {}).items():  # against a value or a signal
+            r = data[rows, col[ref]] if isinstance(ref, str) else ref
+            out[key] = m.rms_error(data[rows, col[sig]], (factor[0] if factor else 1.0) * r)
     for key, counters in spec.get("fsw", {}).items():  # turn-ons per device per second, a group
         idx = [col[r] for r in counters]
         put([key], m.switching_frequency, data[w.start, idx], data[-1, idx], duration)

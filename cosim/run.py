@@ -284,6 +284,9 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
             drawn = p.draw(out, cfg.metrics, columns, data, title=cfg.scenario or Path(cfg.file).stem,
                            plots=cfg.raw.get("plots", {}), all_rows=all_rows)
             info["plots"] = [x.name for x in drawn]
+        except ValueError as e:  # the same reason the figures give (e.g. a window too long)
+            info["plots_error"] = f"{type(e).__name__}: {e}"
+            print(f"plots: not drawn: {e}", file=sys.stderr)
         except Exception as e:  # a plot must never lose a finished run
             info["plots_error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)

@@ -46,3 +46,20 @@ def probes(tmp_path_factory):
         paths[script[:-3]] = FmuBuilder.build_FMU(src / script, dest=out, needsExecutionTool="false")
         sys.modules.pop(script[:-3], None)
     return paths
+
+
+# pythonfmu's exit-time clean-up in a Python host can corrupt the heap after everything is
+# done (see cosim.cli.entry): once pytest has reported, leave with its own status.
+_EXIT_STATUS = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _EXIT_STATUS
+    _EXIT_STATUS = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT_STATUS)

@@ -75,3 +75,27 @@ def test_rmse_and_fsw_groups():
     m = figures.compute(spec, cols, np.column_stack([t, te, n1, n2]))
     assert m["te_rmse_Nm"] == pytest.approx(0.5 / math.sqrt(2), rel=1e-9)  # whole periods of the ripple
     assert m["fsw_a_hz"] == pytest.approx(2000.0, rel=1e-3) and m["fsw_b_hz"] == pytest.approx(500.0, rel=1e-3)
+
+
+def test_whole_run_tables_and_reference_factor():
+    """peak_run and rmse_run see the transient the steady window leaves out; a factor on the
+    reference compares signals of opposite sign conventions."""
+    t = np.arange(4001) * DT
+    te = np.where(t < 0.05, 30.0, 20.0) + 0.5 * np.sin(2 * np.pi * 1000 * t)
+    ref = -np.where(t < 0.05, 30.0, 20.0)           # the other convention
+    cols = ["time", "p.Te", "s.Te_ref"]
+    spec = {"f1": F1, "periods": 5, "peak": {"te_peak": "p.Te"}, "peak_run": {"te_peak_run": "p.Te"},
+            "rmse": {"e_w": ["p.Te", "s.Te_ref", -1.0]}, "rmse_run": {"e_run": ["p.Te", "s.Te_ref", -1.0],
+                                                                    "e_run_const": ["p.Te", 20.0]}}
+    m = figures.compute(spec, cols, np.column_stack([t, te, ref]))
+    top = 0.5 * math.sin(0.4 * math.pi)              # the ripple's largest sample (10 kS/s, 1 kHz)
+    assert m["te_peak"] == pytest.approx(20.0 + top, rel=1e-12)
+    assert m["te_peak_run"] == pytest.approx(30.0 + top, rel=1e-12)
+    assert m["e_w"] == pytest.approx(0.5 / math.sqrt(2), rel=1e-9)
+    assert m["e_run"] == pytest.approx(0.5 / math.sqrt(2), rel=1e-3)
+    # 0.05 s of a 10 N m offset out of 0.4 s: sqrt(mean of the squared error)
+    assert m["e_run_const"] == pytest.approx(math.sqrt((500 * 100 + 4001 * 0.125) / 4001), rel=2e-3)
+    refs = figures.references(spec, "f.toml")
+    assert ("metrics.rmse_run.e_run", "s", "Te_ref") in refs
+    with pytest.raises(ConfigError, match="factor on the reference"):
+        figures.references({"f1": F1, "periods": 5, "rmse_run": {"x": ["p.Te", 1.0, "a"]}}, "f.toml")
