@@ -34,6 +34,7 @@ class Case:
     scenario: str
     sets: list[str]
     cells: list[Cell]
+    weight: float = 1.0          # scheduling: cost relative to the FMU-step estimate (cosim.sweep)
 
 
 @dataclass
@@ -43,6 +44,9 @@ class Paper:
     cases: list[Case]
     notes: list[str] = field(default_factory=list)
     plot: object = None          # plot(out, rows) -> [paths], drawn beside table.md
+    # followup(run, done) -> [(Case, result)]: cases that need the first results (a tuning);
+    # run(cases, subfolder) runs cases on the same engine, done is [(Case, result)]
+    followup: object = None
 
 
 def _paper_002() -> Paper:
@@ -247,25 +251,55 @@ def _paper_001() -> Paper:
                  "Tables 2, 5, 6 and Fig. 8, 17, 18", cases, notes)
 
 
-def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5)) -> Paper:
+# visited nodes per step (machine + grid) measured at N_k = 5, 1125 rpm: a scheduling weight
+_NODES_003 = {1: 40, 2: 200, 3: 600, 4: 1500, 5: 3800}
+_THD, _FSW_M = "machine current THD, harmonics 2..50 (Fig. 6, 10d)", \
+    "switching frequency per device, machine side (Fig. 9d, 10f)"
+
+
+def _weight_003(nh: int, nk: int, method: str = "sequential") -> float:
+    """Cost of a point relative to its FMU steps: the plant's RK4 plus the two searches."""
+    nodes = _NODES_003.get(nh, 4000) * (nk / 5) ** 0.5 * (1.0 if method == "sequential" else 0.6)
+    return 1.0 + nodes / 50.0
+
+
+def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5),
+               startup=True, equal_fsw=True, tune_iterations=4, tune_tol=0.01) -> Paper:
     """Fig. 6, 7, 9, 10 of 003 are trends over N_h and N_k, not numbers: ``paper`` is empty
-    and the notes state the trends; ``table.csv`` holds our data for each point."""
-    figs = [Cell("machine current THD, harmonics 2..50 (Fig. 6, 10d)", "%", None, "thd_h50_pct"),
+    and the notes state the trends; ``table.csv`` holds our data for each point.
+
+    ``startup``: the Fig. 8 start-up (V_O within +-1 V and V_dc settling in about 0.03 s
+    are the paper's numbers). ``equal_fsw``: the sequential method at N_k = 5 once more,
+    with lambda tuned per N_h (secant on log f_sw against log lambda, at most
+    ``tune_iterations`` rounds, to within ``tune_tol``) so that its machine-side switching
+    frequency equals that of N_h = 1 at lambda = 0.1: THD against N_h at equal f_sw.
+    """
+    figs = [Cell(_THD, "%", None, "thd_h50_pct"),
             Cell("machine current THD, band to 10 kHz", "%", None, "thd_full_pct"),
             Cell("RMSE of the torque (Fig. 9a, 10e)", "N m", None, "te_rmse_Nm"),
             Cell("RMSE of the reactive power (Fig. 9b, 10a)", "var", None, "q_rmse_var"),
             Cell("RMSE of V_O (Fig. 9c, 10g)", "V", None, "vo_rmse_V"),
             Cell("max |V_O|", "V", None, "vo_max_V"),
-            Cell("switching frequency per device, machine side (Fig. 9d, 10f)", "Hz", None, "fsw_machine_hz"),
+            Cell(_FSW_M, "Hz", None, "fsw_machine_hz"),
             Cell("switching frequency per device, grid side (Fig. 10c)", "Hz", None, "fsw_grid_hz"),
             Cell("visited nodes per step, machine + grid, mean (Fig. 7)", "", None, "visited_mean"),
             Cell("controller wall time per step, mean (this machine)", "ms", None, "t_step_mean_s", 1e3)]
     cases = [Case(f"{method}, N_h = {nh}, N_k = N_l = 5", "npc-steady",
-                  [f"method={method}", f"N_h={nh}", "N_k=5"], figs)
+                  [f"method={method}", f"N_h={nh}", "N_k=5"], figs, _weight_003(nh, 5, method))
              for method in ("sequential", "standard", "linearised") for nh in horizons]
     cases += [Case(f"sequential, N_h = {nh}, N_k = N_l = {nk}", "npc-steady",
-                   ["method=sequential", f"N_h={nh}", f"N_k={nk}"], figs)
+                   ["method=sequential", f"N_h={nh}", f"N_k={nk}"], figs, _weight_003(nh, nk))
               for nh in nk_horizons for nk in nks if nk != 5 and nh in horizons]
+    if startup:
+        cases.append(Case("start-up (Fig. 8): 0 -> 1125 rpm, N_h = 3, N_k = N_l = 4", "npc-startup", [], [
+            Cell("max |V_O| over the run (Fig. 8c: within +-1 V)", "V", 1.0, "vo_peak_run_V"),
+            Cell("V_dc within 1 % of 700 V after (Fig. 8c: settling about 0.03 s)", "s", 0.03, "response_s"),
+            Cell("RMS of Te - Te_ref over the run (Fig. 8a)", "N m", None, "te_track_rmse_run_Nm"),
+            Cell("RMS of Te - Te_ref, last 9 periods", "N m", None, "te_track_rmse_Nm"),
+            Cell("RMSE of the speed, last 9 periods", "rad/s", None, "speed_err_rmse_rad_s"),
+            Cell("RMSE of V_O, last 9 periods", "V", None, "vo_rmse_V"),
+            Cell("RMSE of the reactive power, last 9 periods (Fig. 8b)", "var", None, "q_rmse_var"),
+            Cell("visited nodes per step, mean", "", None, "visited_mean")], _weight_003(3, 4)))
     notes = [
         "Set-up: Table I of 003, 1125 rpm, a prescribed driving torque of 20 N m and the same "
         "torque reference (our operating point), DC link 700 V pre-charged, Ts = 50 us with a "
@@ -285,36 +319,108 @@ def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5
         "voltage rotated step by step (speed frozen, angle not), so eq. 21-22's frozen "
         "matrices are exact here. The turbine of eq. 9-10 is left out (no C_p curve given).",
     ]
+    if startup:
+        notes.append(
+            "Start-up (scenario npc-startup): the turbine at standstill with a constant 20 N m "
+            "driving torque, the DC link pre-charged to 700 V, a speed PI at 1 kHz (Kp = 3, "
+            "Ki = 225, 30 N m limit; ours) whose torque reference (motor convention) reaches "
+            "the MPC through a connection with factor -1 (generator convention). The paper "
+            "does not give its start-up torque, inertia or speed loop.")
+    if equal_fsw:
+        notes.append(
+            "Equal switching frequency: the rows 'equal f_sw' re-run the sequential method "
+            "(N_k = N_l = 5) with lambda tuned per N_h so that the machine-side switching "
+            "frequency equals that of N_h = 1 at lambda = 0.1; the tuning rounds run on the "
+            "same engine (folders tune1, tune2, ...), the point closest to the target is "
+            "reported with its lambda.")
+    followup = None
+    if equal_fsw and len(horizons) > 1:
+        def followup(run, done):
+            return _equal_fsw_003(run, done, horizons, figs, tune_iterations, tune_tol)
     return Paper("003", "Multistep sequential MPC of a 3L-NPC back-to-back PMSG (paper 003), "
-                 "Fig. 6, 7, 9, 10 (trends)", cases, notes, plot=_plot_003)
+                 "Fig. 6-10 (trends) and the Fig. 8 start-up", cases, notes, plot=_plot_003,
+                 followup=followup)
+
+
+def _equal_fsw_003(run, done, horizons, figs, iterations, tol) -> list:
+    """Tune lambda per N_h to the machine-side f_sw of N_h = 1 at lambda = 0.1 (see
+    :func:`_paper_003`); returns the chosen (Case, result) per N_h > first."""
+    base = {c.name: r for c, r in done}
+    fsw = {}
+    for nh in horizons:
+        r = base.get(f"sequential, N_h = {nh}, N_k = N_l = 5")
+        if r is None or r.get("status") != "ok" or not r.get("fsw_machine_hz"):
+            return []                          # the fixed-lambda point failed: nothing to tune
+        fsw[nh] = r["fsw_machine_hz"]
+    lam0 = 0.1
+    target = fsw[horizons[0]]
+    tried = {nh: [(lam0, fsw[nh], base[f"sequential, N_h = {nh}, N_k = N_l = 5"])] for nh in horizons[1:]}
+
+    def case(nh, lam):
+        return Case(f"sequential, N_h = {nh}, N_k = N_l = 5, equal f_sw (lambda = {lam:.4g})",
+                    "npc-steady", ["method=sequential", f"N_h={nh}", "N_k=5", f"ctrl.lam={lam!r}"],
+                    figs, _weight_003(nh, 5))
+
+    for it in range(1, iterations + 1):
+        todo = []
+        for nh, pts in tried.items():
+            if min(abs(f / target - 1.0) for _, f, _ in pts) <= tol:
+                continue
+            if len(pts) == 1:                  # no slope yet: f_sw ~ lambda^-0.5 as a first guess
+                lam, f, _ = pts[0]
+                guess = lam * (f / target) ** 2.0
+            else:                              # secant in log-log through the two closest
+                (l1, f1, _), (l2, f2, _) = sorted(pts, key=lambda p: abs(math.log(p[1] / target)))[:2]
+                slope = math.log(f2 / f1) / math.log(l2 / l1) if l1 != l2 and f1 != f2 else -0.5
+                slope = min(slope, -0.05)      # f_sw falls with lambda; keep the step bounded
+                guess = l1 * math.exp(math.log(target / f1) / slope)
+            lam_prev = pts[-1][0]
+            guess = min(max(guess, lam_prev / 4), lam_prev * 4)
+            todo.append((nh, float(f"{guess:.4g}")))
+        if not todo:
+            break
+        results = run([case(nh, lam) for nh, lam in todo], f"tune{it}")
+        for (nh, lam), r in zip(todo, results):
+            if r.get("status") == "ok" and r.get("fsw_machine_hz"):
+                tried[nh].append((lam, r["fsw_machine_hz"], r))
+    out = [(case(horizons[0], lam0), base[f"sequential, N_h = {horizons[0]}, N_k = N_l = 5"])]
+    for nh, pts in tried.items():
+        lam, _, r = min(pts, key=lambda p: abs(p[1] / target - 1.0))
+        out.append((case(nh, lam), r))
+    return out
 
 
 def _plot_003(out: Path, rows: list[dict]) -> list[Path]:
-    """Like Fig. 7, 9c and 6: visited nodes, V_O error and current THD against N_h."""
+    """Like Fig. 7, 9c and 6: visited nodes, V_O error and current THD against N_h, and the
+    THD at fixed lambda beside the THD at equal switching frequency."""
     import re
 
     from cosim.plots import plt
 
     series: dict = {}
     for r in rows:
-        m = re.match(r"(\w+), N_h = (\d), N_k = N_l = (\d+)", r["case"])
+        m = re.fullmatch(r"(\w+), N_h = (\d), N_k = N_l = (\d+)(, equal f_sw)?.*", r["case"])
         if m and r["ours"] is not None:
-            series.setdefault((r["quantity"], f"{m.group(1)}, N_k = {m.group(3)}"), []).append(
-                (int(m.group(2)), r["ours"]))
-    panels = [("visited nodes per step, machine + grid, mean (Fig. 7)", True),
-              ("RMSE of V_O (Fig. 9c, 10g)", True), ("machine current THD, harmonics 2..50 (Fig. 6, 10d)", False)]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for ax, (q, logy) in zip(axes, panels):
+            label = f"{m.group(1)}, N_k = {m.group(3)}" + (", equal f_sw" if m.group(4) else "")
+            series.setdefault((r["quantity"], label), []).append((int(m.group(2)), r["ours"]))
+    panels = [("visited nodes per step, machine + grid, mean (Fig. 7)", True, None),
+              ("RMSE of V_O (Fig. 9c, 10g)", True, None), (_THD, False, None),
+              (_THD, False, "sequential, N_k = 5")]
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4))
+    for ax, (q, logy, only) in zip(axes, panels):
         for (qq, label), pts in sorted(series.items()):
-            if qq == q and len(pts) > 1:
-                pts.sort()
-                ax.plot([p for p, _ in pts], [v for _, v in pts], "o-", label=label)
+            if qq != q or len(pts) < 2 or (only and not label.startswith(only)) \
+                    or (not only and "equal f_sw" in label):
+                continue
+            pts.sort()
+            ax.plot([p for p, _ in pts], [v for _, v in pts], "o-", label=label)
         ax.set_xlabel("N_h")
-        ax.set_title(q, fontsize=8)
+        ax.set_title(q if not only else "THD at fixed lambda = 0.1 and at equal f_sw", fontsize=8)
         if logy:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+        if only or ax is axes[0]:
+            ax.legend(fontsize=7)
     fig.tight_layout()
     path = Path(out) / "fig7_9_10.png"
     fig.savefig(path, dpi=110)
@@ -348,12 +454,18 @@ def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, schedul
     from cosim import sweep
 
     out = Path(out)
-    points = [sweep.Point(i, case.scenario, case.sets, {"case": case.name}, case.name)
-              for i, case in enumerate(paper.cases)]
-    results = sweep.run_points(points, out, workers=workers, scheduler=scheduler, plots=True,
-                               progress=progress)
+
+    def run(cases, folder):
+        points = [sweep.Point(i, case.scenario, case.sets, {"case": case.name}, case.name,
+                              weight=case.weight) for i, case in enumerate(cases)]
+        return sweep.run_points(points, folder, workers=workers, scheduler=scheduler, plots=True,
+                                progress=progress)
+
+    done = list(zip(paper.cases, run(paper.cases, out)))
+    if paper.followup:
+        done += paper.followup(lambda cases, sub: run(cases, out / sub), done)
     rows = []
-    for case, res in zip(paper.cases, results):
+    for case, res in done:
         for c in case.cells:
             v = res.get(c.metric) if res["status"] == "ok" else None
             rows.append({"quantity": c.quantity, "case": case.name, "unit": c.unit, "paper": c.paper,

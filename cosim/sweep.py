@@ -14,7 +14,9 @@ A sweep is a list of points, each a config (a built-in scenario or a TOML file) 
   into that environment's FMU folder; builds are atomic and locked, so concurrent workers
   neither race nor build twice.
 - the costliest points go first (``priority`` = estimated FMU steps, edges of a modulator
-  included: :func:`estimate_cost`), so a long point does not start last on an idle cluster.
+  included: :func:`estimate_cost`, times the point's ``weight`` for what the estimate cannot
+  see, such as a controller's search effort), so a long point does not start last on an idle
+  cluster.
 - a point is complete when its ``done.json`` exists (written last, atomically, with the
   point's key: a hash of the config text, the overrides and the cores' sources). A rerun
   skips complete points with the same key; a failed point writes ``failed.json`` with its
@@ -49,6 +51,7 @@ class Point:
     sets: list[str]
     params: dict = field(default_factory=dict)
     label: str = ""
+    weight: float = 1.0          # cost per FMU step relative to the estimate (a costly controller)
 
     @property
     def id(self) -> str:
@@ -274,7 +277,7 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
         if not scheduler:
             build_all()  # the local workers share this machine's FMU folder: build it once here
         cache: dict = {}
-        priority = {p.id: estimate_cost(p, cache) for p in todo}
+        priority = {p.id: int(estimate_cost(p, cache) * p.weight) for p in todo}
         client, cluster = _client(workers, scheduler)
         try:
             client.register_plugin(BuildFmus())

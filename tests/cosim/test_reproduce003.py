@@ -14,7 +14,7 @@ def table(rows):
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    paper = reproduce._paper_003(horizons=(1, 2), nks=(1, 10), nk_horizons=(1,))
+    paper = reproduce._paper_003(horizons=(1, 2), nks=(1, 10), nk_horizons=(1,), startup=False)
     out = tmp_path_factory.mktemp("rep003")
     return out, table(reproduce.reproduce_paper(paper, out, progress=False))
 
@@ -45,7 +45,19 @@ def test_visited_nodes_grow_with_horizon_and_nk_but_far_below_27_to_the_nh(short
 def test_table_format(short):
     with open(short[0] / "table.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 8 * 10  # 8 points, 10 figures
+    # 8 points, and the equal-f_sw rows of N_h = 1 (the target) and N_h = 2; 10 figures each
+    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 10 * 10
+
+
+def test_equal_switching_frequency_tuning(short):
+    """lambda tuned at N_h = 2 brings its machine-side f_sw to that of N_h = 1 (1 %)."""
+    t = short[1]
+    fsw = reproduce._FSW_M
+    f1 = t[("sequential, N_h = 1, N_k = N_l = 5, equal f_sw (lambda = 0.1)", fsw)]
+    assert f1 == t[("sequential, N_h = 1, N_k = N_l = 5", fsw)]
+    tuned = [k for k in t if k[0].startswith("sequential, N_h = 2, N_k = N_l = 5, equal f_sw") and k[1] == fsw]
+    assert len(tuned) == 1
+    assert abs(t[tuned[0]] / f1 - 1.0) <= 0.01, (tuned[0][0], t[tuned[0]], f1)
 
 
 @pytest.mark.slow
