@@ -86,6 +86,19 @@ converter held at its applied state (exact ``|u_app|``)::
 (added as one more row ``sqrt(lam_V) (w . U + r)`` of ``Xi``/``g``; it acts on the first
 step only). The reported ``J_O`` is the exact one of the chosen pair.
 
+Warm start (the initial value of Fig. 5 and of [9])
+---------------------------------------------------
+With ``warm_start`` each search starts with a finite radius: the last step's
+candidates of that side, shifted by one sample (``(u[k+2..k+N_h], u[k+N_h])``, the last
+step repeated), are evaluated with the new cost; if at least ``N_k`` of them are
+distinct, the ``N_k``-th smallest of their costs (plus ``1e-9 (1 + c)`` against
+round-off) is the initial radius^2. ``N_k`` feasible sequences lie within it, so every
+one of the ``N_k`` best does too: the result is the same as with an infinite radius,
+only fewer nodes are visited. Measured (``bench/bench_npc_step.py``, 1125 rpm, 20 N m): 2-3 %
+fewer nodes at N_h = 3..5, but the guess costs more than it saves (the Schnorr-Euchner
+order reaches a leaf as good as the guess at once), so the default is ``False``: an
+infinite initial radius, as Alg. 2's first call.
+
 Ties (deterministic)
 --------------------
 Within a side, the ranking of :mod:`controllers.sphere` (cost, then fewest commutations
@@ -119,6 +132,7 @@ Kp_v      W/V      115.5      ours (above)
 Ki_v      W/(V s)  8660       ours (above)
 P_max     W        20000      ours: PI output limit
 I_base    A        1          ours: per-unit base current (above)
+warm_start -       False      ours: shifted last candidates as the initial radius (above)
 Rs..C     -        Table I    as :mod:`plants.npc_b2b`
 omega_g   rad/s    100 pi     003 Table I (nominal grid frequency, for the prediction)
 ========= ======== ========== ============================================================
@@ -129,7 +143,7 @@ import math
 
 import numpy as np
 
-from controllers.sphere import (difference_matrices, quadratic_to_lsq, sphere_nbest,
+from controllers.sphere import (difference_matrices, lsq_costs, quadratic_to_lsq, sphere_nbest,
                                 sphere_nbest_repeated, tracking_qp)
 from plants.params import check_range
 
@@ -193,7 +207,7 @@ class SequentialMpc:
                  Kp_v=115.5, Ki_v=8660.0, P_max=20e3, I_base=1.0,
                  Rs=0.1379, Ls=0.019, psi_pm=0.42675, p=3, Rg=0.156, Lg=0.020,
                  E=250.0, omega_g=100.0 * math.pi, C=1100e-6,
-                 search="single", stage2="total"):
+                 search="single", stage2="total", warm_start=False):
         self.Ts = Ts
         self.N_h = N_h
         self.N_k = N_k
@@ -219,6 +233,7 @@ class SequentialMpc:
         self.C = C
         self.search = search
         self.stage2 = stage2
+        self.warm_start = warm_start
         self.validate()
         self.reset()
 
@@ -325,10 +340,19 @@ class SequentialMpc:
                 Phi[2 * j:2 * j + 2, 3 * l:3 * l + 3] = a ** (j - l) * Bs
         return Phi, free
 
-    def _solve(self, Xi, g, n_best, u_prev):
+    def _solve(self, Xi, g, n_best, u_prev, last=None):
+        """The ``n_best`` best sequences of one side; ``last``: that side's candidates of
+        the previous step (the warm start, module docstring)."""
         Q, f, c = tracking_qp(Xi, g, self.lam, self._S, self._E, u_prev)
         H, ubar, cp = quadratic_to_lsq(Q, f, c)
-        sol, d, vis = self._decoder(H, ubar, n_best, u_prev=np.asarray(u_prev, float))
+        radius2 = math.inf
+        if self.warm_start and last is not None:
+            guess = np.unique(np.hstack([last[:, 3:], last[:, -3:]]), axis=0)
+            if len(guess) >= n_best:
+                r2 = float(np.sort(lsq_costs(H, ubar, guess.astype(float)))[n_best - 1])
+                radius2 = r2 + 1e-9 * (1.0 + abs(r2))
+        sol, d, vis = self._decoder(H, ubar, n_best, radius2=radius2,
+                                    u_prev=np.asarray(u_prev, float))
         return sol, d + cp, vis
 
     # -- the controller ------------------------------------------------------------------
@@ -415,8 +439,8 @@ class SequentialMpc:
             Xi_g = np.vstack([Xi_g, sq * w_g])
             g_g = np.append(g_g, sq * r_g)
 
-        sol_m, J_m, vis_m = self._solve(Xi_m, g_m, self._nk, um0)
-        sol_g, J_n, vis_g = self._solve(Xi_g, g_g, self._nl, ug0)
+        sol_m, J_m, vis_m = self._solve(Xi_m, g_m, self._nk, um0, self.cand_machine)
+        sol_g, J_n, vis_g = self._solve(Xi_g, g_g, self._nl, ug0, self.cand_grid)
         if self.method == "linearised":   # report the tracking costs without the term
             J_m = self._cost(Phi_m / Ib, (free_m - ref_m) / Ib, sol_m, um0)
             J_n = self._cost(Cblk @ Phi_g, Cblk @ free_g - ref_g, sol_g, ug0)

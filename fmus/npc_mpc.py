@@ -4,7 +4,7 @@ control on an N_k-best sphere decoder, then the pair that balances the neutral p
 import math
 import time
 
-from pythonfmu import Integer, String
+from pythonfmu import Boolean, Integer, String
 
 from controllers.npc_mpc import SequentialMpc
 from fmus._slave import CoreSlave
@@ -37,6 +37,8 @@ class SequentialMpcController(CoreSlave):
                        c, kind=String, tunable=False)
         self.parameter("search", None, "single (one N_k-best search) or repeated (the paper's Alg. 2)",
                        c, kind=String, tunable=False)
+        self.parameter("warm_start", None, "start each search from the shifted last candidates' "
+                       "radius (same result, fewer nodes)", c, kind=Boolean, tunable=False)
         for name in _MEAS:
             self.input(name, _UNITS.get(name, "A"), f"measured {name}" if name != "Te_ref" else
                        "torque reference (generator convention)", 0.0 if name not in ("Vdc1", "Vdc2") else 350.0)

@@ -259,3 +259,13 @@ def test_validation_and_meas_forms():
     assert fresh.step(d, 0.0) == SequentialMpc().step(meas, 0.0)
     fresh.reset()
     assert fresh.u_app_m == (0, 0, 0) and fresh.integ == 0.0
+
+
+def test_warm_start_same_trajectory_fewer_nodes():
+    """The warm start's radius holds N_k feasible sequences: the same choices at every
+    step (so the same trajectory, bit for bit), never more nodes."""
+    cold, vis_c, f_c = closed_loop("sequential", T=0.01, N_h=2, Nk=5)
+    warm, vis_w, f_w = closed_loop("sequential", T=0.01, N_h=2, Nk=5, warm_start=True)
+    np.testing.assert_array_equal(cold, warm)
+    assert f_c == f_w
+    assert vis_w[:, 0].sum() <= vis_c[:, 0].sum()
