@@ -197,6 +197,40 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from cosim import compare
+
+    name = Path(args.config).stem
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{name}"
+    r = compare.compare(args.config, args.plant, args.map, out, args.set,
+                        plots=not args.no_plots, progress=Progress(name))
+    w = max([len(f["figure"]) for f in r["figures"]] + [6])
+    print(f"{'figure':{w}s}  {'ours':>12s}  {'theirs':>12s}")
+    for f in r["figures"]:
+        th = "" if f["theirs"] is None else f"{f['theirs']:.6g}"
+        print(f"{f['figure']:{w}s}  {f['ours']:12.6g}  {th:>12s}")
+    print("largest trajectory differences (theirs in our units):")
+    for d in r["differences"][:8]:
+        print(f"  {d['ours']} vs {d['theirs']}: max {d['max_abs']:.3g} at {d['at_s']:.6g} s, "
+              f"RMS {d['rms']:.3g}, {d['rows_differing']} rows differ")
+    for n in r["notes"]:
+        print(f"note: {n}")
+    print(f"compare: {out / 'compare.md'}  {out / 'compare.json'}"
+          + (f"  {r['plot']}" if r.get("plot") else ""))
+    return 0 if r["status"] == ["ok", "ok"] else 1
+
+
+def cmd_export_osp(args) -> int:
+    from cosim import config, osp, run
+
+    cfg = config.load(args.config, args.set)
+    mds = run.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+    for note in osp.check_osp(cfg, mds):
+        _eprint(f"note: {note}")
+    print(osp.export_osp(cfg, mds, Path(args.out)))
+    return 0
+
+
 def cmd_validate(args) -> int:
     from fmpy.validation import validate_fmu
 
@@ -265,6 +299,22 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="print fmpy's validation problems of FMUs")
     p.add_argument("fmus", nargs="+", metavar="FMU")
     p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("export-osp", help="write an OspSystemStructure.xml (and the FMUs) for libcosim")
+    p.add_argument("config", metavar="CONFIG|SCENARIO")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a scenario variable, else instance.variable (a start value)")
+    p.set_defaults(func=cmd_export_osp)
+    p = sub.add_parser("compare", help="run a scenario with our plant and with another FMU "
+                       "(through a map file), the controller unchanged; figures and trajectories side by side")
+    p.add_argument("config", metavar="SCENARIO", help="scenario name or CONFIG.toml")
+    p.add_argument("--plant", required=True, metavar="PATH.fmu", help="the FMU replacing our plant")
+    p.add_argument("--map", required=True, metavar="MAP.toml",
+                   help="how its variables correspond to ours (see cosim.compare)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--out", help="results folder (default runs/compare-NAME)")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=cmd_compare)
     return ap
 
 

@@ -95,10 +95,30 @@ class Logbook:
     def __init__(self):
         self.lines = collections.defaultdict(lambda: collections.deque(maxlen=_LOG_LINES))
         self.warnings: list[str] = []
+        self.status_warnings: dict = {}   # (instance, FMI function) -> fmi2Warning returns
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._formatted = None
+
+    def callbacks_for(self, md):
+        """The FMI 2.0 callbacks for an FMU. The logger is variadic (printf-style): ctypes
+        sees only the format string, so FMUs that pass their text as arguments ("%s", text)
+        get fmpy's native proxy, which formats it first. pythonfmu FMUs pass the text itself
+        as the format, where a '%' would read arguments that are not there: they get the
+        plain callback."""
+        if (md.generationTool or "").startswith("PythonFMU"):
+            return self.callbacks
+        if self._formatted is None:
+            from fmpy.logging import addLoggerProxy
+
+            self._formatted = fmi2CallbackFunctions()
+            self._formatted.logger = self.callbacks.logger
+            self._formatted.allocateMemory = self.callbacks.allocateMemory
+            self._formatted.freeMemory = self.callbacks.freeMemory
+            addLoggerProxy(ctypes.byref(self._formatted))
+        return self._formatted
 
     def _log(self, env, instance, status, category, message):
         name = instance.decode(errors="replace") if instance else "?"
@@ -124,14 +144,22 @@ class Master:
         self.t_ticks = 0
         self.t_sub = None          # time of an event-aligned sub-step, s (None on the grid)
         self.parameters: dict = {}
+        self.notices: list[str] = []   # how the run deviates from the config's intent, and why
 
     # -- FMI plumbing --------------------------------------------------------------------
     def _check(self, status, inst: _Inst, function: str):
-        if status == 1:
+        now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
+        if inst.md.fmiVersion.startswith("3"):  # the call the FMU saw (cosim.fmi3)
+            function = function.replace("fmi2", "fmi3").replace("Real", "Float64").replace("Integer", "Int32")
+        if status == 1:  # fmi2Warning: noted (the first few of each call), the run goes on
+            key = (inst.name, function)
+            n = self.log.status_warnings[key] = self.log.status_warnings.get(key, 0) + 1
+            if n <= 10:
+                self.log.warnings.append(f"{inst.name}: {function} returned {function[:4]}Warning at t = {now:.9g} s"
+                                         + (" (later ones are counted, not listed)" if n == 10 else ""))
             return
         if status > 1:
             inst.failed = max(inst.failed, status)
-            now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
             raise FmuError(inst.name, function, now, status,
                            list(self.log.lines.get(inst.name, [])))
 
@@ -147,12 +175,15 @@ class Master:
                 extracted[key] = extract(spec.path, unzipdir=Path(self._tmp) / f"{len(extracted)}_{spec.name}")
             inst = _Inst(name=spec.name, spec=spec, md=md, step=spec.step, h=self.cfg.t(spec.step),
                          delay0=spec.delay == 0)
-            inst.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
-                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
+            from cosim.fmi3 import FMU3Adapter  # FMI 3.0 behind the fmi2 calls used here
+
+            cls = FMU3Adapter if md.fmiVersion.startswith("3") else FMU2Slave
+            inst.fmu = cls(guid=md.guid, unzipDirectory=extracted[key],
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=spec.name)
             self.insts[spec.name] = inst
             self.t_ticks = 0
             try:
-                inst.fmu.instantiate(callbacks=self.log.callbacks, loggingOn=True)
+                inst.fmu.instantiate(callbacks=self.log.callbacks_for(md), loggingOn=True)
             except Exception:  # fmpy raises a bare Exception when fmi2Instantiate gives NULL
                 raise FmuError(spec.name, "fmi2Instantiate", 0.0, 4,
                                list(self.log.lines.get(spec.name, []))) from None
@@ -299,6 +330,15 @@ class Master:
         if sources and cfg.align_events:
             finest = min(i.step for i in rest if not _is_controller(i.md))
             group = [i for i in rest if i.step == finest and not _is_controller(i.md)]
+            fixed = [i.name for i in group if not _variable_step(i.md)]
+            if fixed:  # an FMU that cannot take a shorter step: the group keeps its grid
+                self.notices.append(
+                    f"{', '.join(fixed)} cannot handle a variable communication step size "
+                    f"(canHandleVariableCommunicationStepSize = false): the edges of "
+                    f"{', '.join(i.name + '.nextEventTime' for i in sources)} are not landed on; "
+                    f"{', '.join(i.name for i in group)} step at the fixed {cfg.t(finest):g} s "
+                    "and the edges are rounded to that grid")
+                group = []
             for i in group:
                 i.grouped = True
         self._sources = [(i.outs["Real"][1], i.outs["Real"][3].index("nextEventTime")) for i in sources]
@@ -556,6 +596,11 @@ def free_instance(fmu: FMU2Slave) -> None:
     if fmu.component is not None:
         fmu._functions["fmi2FreeInstance"](fmu.component)
         fmu.component = None
+
+
+def _variable_step(md) -> bool:
+    """The FMU accepts communication steps of different sizes (FMI: default false)."""
+    return bool(getattr(md.coSimulation, "canHandleVariableCommunicationStepSize", False))
 
 
 def _is_controller(md) -> bool:

@@ -33,6 +33,7 @@ _SETTABLE_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), 
 def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
     """Build missing/stale built-in FMUs, read every model description, validate the config."""
     from fmus.builder import ensure_built
+    from cosim import fmi3
 
     mds = {}
     for i, spec in enumerate(cfg.fmus):
@@ -45,9 +46,13 @@ def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
         except Exception as e:
             raise ConfigError(f"{spec.path} is not a readable FMU: {e}", cfg.file, f"fmus[{i}].fmu") from None
         md = mds[spec.name]
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise ConfigError(f"{spec.path}: expected an FMI 2.0 co-simulation FMU "
-                              f"(fmiVersion {md.fmiVersion})", cfg.file, f"fmus[{i}].fmu")
+        if (md.fmiVersion != "2.0" and not fmi3.is_fmi3(md)) or md.coSimulation is None:
+            raise ConfigError(f"{spec.path}: expected an FMI 2.0 or 3.0 co-simulation FMU "
+                              f"(fmiVersion {md.fmiVersion}"
+                              f"{'' if md.coSimulation else ', model exchange only'})",
+                              cfg.file, f"fmus[{i}].fmu")
+        if fmi3.is_fmi3(md):
+            fmi3.normalise(md)  # Float64 -> Real, Int32 -> Integer: what check() and the master know
     check(cfg, mds)
     return mds
 
@@ -172,11 +177,8 @@ def _check_event_sources(cfg: Config, mds: dict, vmaps: dict) -> None:
         if s.step != finest:
             raise ConfigError(f"{s.name} exposes nextEventTime, so it must run at the finest step "
                               f"({cfg.t(finest):g} s), not {cfg.t(s.step):g} s", cfg.file, f"fmus[{i}].step")
-    for i, s in plain:
-        cs = mds[s.name].coSimulation
-        if s.step == finest and not cs.canHandleVariableCommunicationStepSize:
-            raise ConfigError(f"{s.name} is stepped to land on nextEventTime edges but its FMU "
-                              "cannot handle a variable communication step", cfg.file, f"fmus[{i}].fmu")
+    # an FMU of the group that cannot take a variable step is not an error: the master
+    # keeps the group on its grid and says so (Master.notices)
 
 
 def _versions() -> dict:
@@ -255,6 +257,9 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
                 "two_step": params.get("two_step"),  # the controller's delay compensation
             }
     info.update(timing)
+    info["notices"] = list(master.notices)
+    for n in master.notices:
+        print(f"note: {n}", file=sys.stderr)
     info["record_step_s"] = cfg.t(cfg.record_step or min(s.step for s in cfg.fmus))
     (out / "fmu_warnings.log").write_text("\n".join(master.log.warnings) + ("\n" if master.log.warnings else ""))
     if error is not None:

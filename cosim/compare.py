@@ -1,0 +1,415 @@
+"""``cosim compare``: one scenario, our plant and someone else's, the controller unchanged.
+
+The scenario runs twice: as it is, and with one instance (``plant`` by default) replaced
+by the given FMU. A map file says how the other FMU's variables correspond to ours::
+
+    instance = "plant"                # the scenario's instance the FMU replaces
+    step = 25e-6                      # optional: its communication step (default: ours)
+
+    [variables]                       # our name = their name, or a table:
+    Sa = "inverter.S[1]"              #   their = factor * ours + offset
+    ia = "load.i[1]"
+    Vdc = { name = "dc.V" }
+    ib = { name = "load.i_mA[2]", factor = 1000.0 }   # theirs in mA
+    trip = { name = "protection.on", threshold = 0.5 }  # to a Boolean input of theirs
+
+    [start]                           # more start values for their FMU (their names)
+    "label" = "bench 3"
+
+Every mapped variable keeps its causality: our inputs map to their inputs, outputs to
+outputs, parameters to parameters (or inputs). Connections to the instance become
+connections to their variable with the transformation ``their = factor * ours + offset``
+(so a connection *from* their output gets the inverse, ``ours = (their - offset) /
+factor``), and type conversion where the types differ (:mod:`cosim.convert`). The
+scenario's start values of the instance are mapped the same way; those without a mapping
+are left out and listed. Recorded variables, plots and figures follow the mapping; a
+figure that needs an unmapped variable is left out of their run and listed (figures of
+their run use their raw values: a factor is not undone there).
+
+Written to ``out``: ``ours/`` and ``theirs/`` (two ordinary run folders), ``compare.json``
+(figures side by side, the largest trajectory differences, what was left out),
+``compare.md``, and ``compare.png`` (an overlay of the mapped outputs and of what the
+controller sent).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cosim import config, convert
+from cosim.errors import ConfigError
+
+_KNOWN_MAP = {"instance", "step", "variables", "start"}
+_KNOWN_ENTRY = {"name", "factor", "offset", "threshold"}
+_WHOLE_TABLES = {"step", "mode", "response"}   # metric tables that stand or fall together
+
+
+@dataclass
+class Entry:
+    ours: str
+    theirs: str
+    factor: float = 1.0
+    offset: float = 0.0
+    threshold: float | None = None
+
+    def to_theirs(self, value):
+        return self.factor * value + self.offset
+
+    def to_ours(self, value):
+        return (value - self.offset) / self.factor
+
+
+@dataclass
+class PlantMap:
+    file: str
+    instance: str = "plant"
+    step: float | None = None
+    entries: dict = field(default_factory=dict)     # our name -> Entry
+    start: dict = field(default_factory=dict)       # their name -> value
+
+
+def load_map(path) -> PlantMap:
+    """Read and check the map file's form (names are checked against the FMU later)."""
+    file = str(path)
+    try:
+        raw = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError("map file not found", file) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"TOML syntax error: {e}", file) from None
+    bad = set(raw) - _KNOWN_MAP
+    if bad:
+        raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_MAP))}", file, sorted(bad)[0])
+    m = PlantMap(file=file, instance=raw.get("instance", "plant"))
+    if not isinstance(m.instance, str):
+        raise ConfigError(f"expected an instance name, got {m.instance!r}", file, "instance")
+    if "step" in raw:
+        if isinstance(raw["step"], bool) or not isinstance(raw["step"], (int, float)) or raw["step"] <= 0:
+            raise ConfigError(f"expected a step in seconds > 0, got {raw['step']!r}", file, "step")
+        m.step = float(raw["step"])
+    variables = raw.get("variables", {})
+    if not isinstance(variables, dict) or not variables:
+        raise ConfigError("expected a table of our_name = \"their name\" (at least one)", file, "variables")
+    for ours, v in variables.items():
+        key = f"variables.{ours}"
+        if isinstance(v, str):
+            v = {"name": v}
+        if not isinstance(v, dict) or not isinstance(v.get("name"), str):
+            raise ConfigError("expected \"their name\" or a table with name (factor, offset, threshold)",
+                              file, key)
+        bad = set(v) - _KNOWN_ENTRY
+        if bad:
+            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_ENTRY))}", file,
+                              f"{key}.{sorted(bad)[0]}")
+        nums = {}
+        for k in ("factor", "offset", "threshold"):
+            if k in v:
+                x = v[k]
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                    raise ConfigError(f"expected a finite number, got {x!r}", file, f"{key}.{k}")
+                nums[k] = float(x)
+        if nums.get("factor", 1.0) == 0.0:
+            raise ConfigError("factor 0 maps every value to the offset; expected a non-zero factor",
+                              file, f"{key}.factor")
+        m.entries[ours] = Entry(ours, v["name"], **nums)
+    start = raw.get("start", {})
+    if not isinstance(start, dict):
+        raise ConfigError("expected a table of \"their name\" = value", file, "start")
+    m.start = dict(start)
+    return m
+
+
+def _check_entries(pm: PlantMap, ours_md, theirs_md, plant_path: str) -> None:
+    """Names, causalities and type conversions of every entry, against both FMUs."""
+    from cosim.master import variable_map
+
+    ov, tv = variable_map(ours_md), variable_map(theirs_md)
+    for name, e in pm.entries.items():
+        key = f"variables.{name}"
+        if name not in ov:
+            raise ConfigError(f"our {pm.instance!r} has no variable {name!r}", pm.file, key)
+        if e.theirs not in tv:
+            near = [n for n in tv if e.theirs.lower() in n.lower() or n.lower() in e.theirs.lower()][:5]
+            raise ConfigError(f"{plant_path} has no variable {e.theirs!r}"
+                              + (f" (similar: {', '.join(near)})" if near else "")
+                              + f"; its variables: {', '.join(list(tv)[:12])}"
+                              + ("..." if len(tv) > 12 else ""), pm.file, key)
+        o, t = ov[name], tv[e.theirs]
+        ok = {"input": ("input",), "output": ("output",), "parameter": ("parameter", "input")}
+        if t.causality not in ok.get(o.causality, (o.causality,)):
+            raise ConfigError(f"our {name} is an {o.causality}, their {e.theirs} is an {t.causality}: "
+                              "inputs map to inputs, outputs to outputs, parameters to parameters",
+                              pm.file, key)
+        transformed = e.factor != 1.0 or e.offset != 0.0
+        if o.causality == "output":
+            why = convert.problem(t.type, o.type, transformed, None)
+        else:
+            why = convert.problem(o.type, t.type, transformed, e.threshold)
+        if why:
+            raise ConfigError(f"{name} ({o.type}) <-> {e.theirs} ({t.type}): {why}", pm.file, key)
+
+
+def _refs(x) -> list[str]:
+    if isinstance(x, str):
+        return [x]
+    if isinstance(x, list):
+        return [r for v in x for r in _refs(v)]
+    if isinstance(x, dict):
+        return [r for v in x.values() for r in _refs(v)]
+    return []
+
+
+def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path) -> tuple[dict, list[str]]:
+    """The scenario's (resolved) config dict with ``pm.instance`` replaced; notes of what
+    was left out. ``base``: the scenario's folder (its relative FMU paths)."""
+    from fmus.builder import BUILTIN
+
+    inst, emap = pm.instance, pm.entries
+    cfg = copy.deepcopy(raw)
+    cfg.pop("variables", None)
+    notes = []
+    for f in cfg["fmus"]:
+        if f["fmu"] not in BUILTIN and not Path(f["fmu"]).is_absolute():
+            f["fmu"] = str((base / f["fmu"]).resolve())
+
+    def mapped(ref: str) -> str | None:
+        """'inst.var' -> 'inst.their' (None if unmapped); other instances unchanged."""
+        if not isinstance(ref, str) or not ref.startswith(inst + "."):
+            return ref
+        e = emap.get(ref.split(".", 1)[1])
+        return f"{inst}.{e.theirs}" if e else None
+
+    fmus = cfg["fmus"]
+    spec = next(f for f in fmus if f["name"] == inst)
+    spec["fmu"] = str(Path(plant_path).resolve())
+    if pm.step is not None:
+        spec["step"] = pm.step
+    start = {}
+    for k, v in spec.get("start", {}).items():
+        e = emap.get(k)
+        if e is None:
+            notes.append(f"start value {inst}.{k} = {v!r} not passed on (no mapping)")
+        else:
+            start[e.theirs] = e.to_theirs(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+    start.update(pm.start)
+    spec["start"] = start
+    conns = []
+    for c in cfg.get("connections", []):
+        c = dict(c)
+        for end in ("from", "to"):
+            if c[end].startswith(inst + "."):
+                var = c[end].split(".", 1)[1]
+                e = emap.get(var)
+                if e is None:
+                    raise ConfigError(f"connection {c['from']} -> {c['to']}: {inst}.{var} has no "
+                                      "mapping (every connected variable needs one)", pm.file, "variables")
+                c[end] = f"{inst}.{e.theirs}"
+                f0, o0 = c.get("factor", 1.0), c.get("offset", 0.0)
+                if end == "to":   # ours -> theirs: their = factor * (f0 x + o0) + offset
+                    c["factor"], c["offset"] = e.factor * f0, e.factor * o0 + e.offset
+                    if e.threshold is not None:
+                        c["threshold"] = e.threshold
+                else:             # theirs -> ours: ours = f0 (their - offset) / factor + o0
+                    c["factor"], c["offset"] = f0 / e.factor, o0 - f0 * e.offset / e.factor
+                if c["factor"] == 1.0 and c["offset"] == 0.0:
+                    del c["factor"], c["offset"]
+        conns.append(c)
+    cfg["connections"] = conns
+    for e in cfg.get("events", []):
+        if isinstance(e.get("set"), str) and mapped(e["set"]) is None:
+            raise ConfigError(f"event at {e.get('at')} s sets {e['set']}, which has no mapping",
+                              pm.file, "variables")
+        e["set"] = mapped(e["set"])
+    rec = cfg.get("record", {})
+    if "variables" in rec:
+        keep = [mapped(r) for r in rec["variables"]]
+        left = [r for r, k in zip(rec["variables"], keep) if k is None]
+        if left:
+            notes.append(f"not recorded in their run (no mapping): {', '.join(left)}")
+        rec["variables"] = [k for k in keep if k is not None]
+    metrics = cfg.get("metrics", {})
+    for key in list(metrics):
+        v = metrics[key]
+        if isinstance(v, dict) and key not in _WHOLE_TABLES:
+            for sub in list(v):
+                refs = [r for r in _refs(v[sub]) if "." in r]
+                if any(mapped(r) is None for r in refs):
+                    notes.append(f"figure {key}.{sub} left out of their run (needs an unmapped variable)")
+                    del v[sub]
+                else:
+                    v[sub] = _rename(v[sub], mapped)
+        else:
+            refs = [r for r in _refs(v) if "." in r]
+            if any(mapped(r) is None for r in refs):
+                notes.append(f"figure {key} left out of their run (needs an unmapped variable)")
+                del metrics[key]
+            else:
+                metrics[key] = _rename(v, mapped)
+    plots = cfg.get("plots", {})
+    for key in ("gates", "spectra"):
+        if key in plots:
+            plots[key] = [mapped(r) for r in plots[key] if mapped(r) is not None]
+    if "panels" in plots:
+        panels = [[mapped(r) for r in p if mapped(r) is not None] for p in plots["panels"]]
+        plots["panels"] = [p for p in panels if p]
+    return cfg, notes
+
+
+def _rename(x, mapped):
+    if isinstance(x, str) and "." in x:
+        return mapped(x)
+    if isinstance(x, list):
+        return [_rename(v, mapped) for v in x]
+    if isinstance(x, dict):
+        return {k: _rename(v, mapped) for k, v in x.items()}
+    return x
+
+
+def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str] | None = None,
+            plots: bool = True, progress=None) -> dict:
+    """Run ``scenario`` with our plant and with ``plant`` (through ``map_file``); write and
+    return the comparison (module docstring)."""
+    from fmpy import read_model_description
+
+    from cosim import run
+    from cosim.recorder import read_csv
+
+    out = Path(out)
+    pm = load_map(map_file)
+    ours_cfg = config.load(scenario, sets)
+    if pm.instance not in [f.name for f in ours_cfg.fmus]:
+        raise ConfigError(f"the scenario has no instance {pm.instance!r}; instances: "
+                          f"{', '.join(f.name for f in ours_cfg.fmus)}", pm.file, "instance")
+    plant_path = Path(plant)
+    if not plant_path.is_file():
+        raise ConfigError(f"FMU not found: {plant}", key="--plant")
+    try:
+        theirs_md = read_model_description(plant_path, validate=False)
+    except Exception as e:
+        raise ConfigError(f"{plant} is not a readable FMU: {e}", key="--plant") from None
+    mds = run.prepare(ours_cfg)
+    if theirs_md.fmiVersion.startswith("3"):
+        from cosim import fmi3
+        fmi3.normalise(theirs_md)
+    _check_entries(pm, mds[pm.instance], theirs_md, str(plant_path))
+    raw, notes = their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent)
+    theirs_cfg = config.from_dict(raw, pm.file, [], base=Path(pm.file).parent)
+    theirs_cfg.scenario = ours_cfg.scenario
+    a = run.run(ours_cfg, out / "ours", progress=progress, plots=plots)
+    b = run.run(theirs_cfg, out / "theirs", progress=progress, plots=plots)
+    if b["status"] != "ok":
+        notes.append(f"their run failed: {b.get('error', {}).get('message', '?').splitlines()[0]}")
+    ca, da = read_csv(out / "ours" / "results.csv")
+    cb, db = read_csv(out / "theirs" / "results.csv")
+    pairs = _column_pairs(ca, cb, pm)
+    diffs = _differences(ca, da, cb, db, pairs)
+    fig_a, fig_b = a.get("metrics", {}), b.get("metrics", {})
+    figures = []
+    for k in fig_a:
+        if k in ("wall_s", "metric_errors") or not isinstance(fig_a[k], (int, float)):
+            continue
+        vb = fig_b.get(k)
+        figures.append({"figure": k, "ours": fig_a[k], "theirs": vb if isinstance(vb, (int, float)) else None})
+    result = {"scenario": ours_cfg.scenario or ours_cfg.file, "plant": str(plant_path),
+              "map": pm.file, "instance": pm.instance, "status": [a["status"], b["status"]],
+              "wall_s": [a.get("wall_s"), b.get("wall_s")], "figures": figures,
+              "differences": diffs, "notes": notes + [f"note (their run): {n}" for n in b.get("notices", [])]}
+    (out / "compare.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    _write_md(out / "compare.md", result)
+    if plots and diffs:
+        result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
+                                      plant_path.name))
+    return result
+
+
+def _column_pairs(ca, cb, pm: PlantMap) -> list[tuple[str, str, Entry | None]]:
+    """(our column, their column, entry) of every recorded signal present in both runs."""
+    inst = pm.instance
+    pairs = []
+    for c in ca[1:]:
+        if c.startswith(inst + "."):
+            e = pm.entries.get(c.split(".", 1)[1])
+            if e and f"{inst}.{e.theirs}" in cb:
+                pairs.append((c, f"{inst}.{e.theirs}", e))
+        elif c in cb:
+            pairs.append((c, c, None))
+    return pairs
+
+
+def _differences(ca, da, cb, db, pairs) -> list[dict]:
+    """Per pair: largest |ours - theirs| (theirs in our units), when, and the RMS; the
+    largest first."""
+    ta, tb = da[:, 0], db[:, 0]
+    same_grid = len(ta) == len(tb) and np.array_equal(ta, tb)
+    rows = []
+    for a, b, e in pairs:
+        ya = da[:, ca.index(a)]
+        yb = db[:, cb.index(b)]
+        if e is not None:
+            yb = e.to_ours(yb)
+        if not same_grid:
+            yb = np.interp(ta, tb, yb)
+        d = np.abs(ya - yb)
+        k = int(np.argmax(d)) if d.size else 0
+        scale = float(np.max(np.abs(ya))) if ya.size else 0.0
+        rows.append({"ours": a, "theirs": b, "max_abs": float(d[k]) if d.size else 0.0,
+                     "at_s": float(ta[k]) if d.size else 0.0, "rms": float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0,
+                     "max_rel_to_peak": float(d[k] / scale) if scale else None,
+                     "rows_differing": int(np.count_nonzero(d))})
+    rows.sort(key=lambda r: -(r["max_rel_to_peak"] if r["max_rel_to_peak"] is not None else r["max_abs"]))
+    return rows
+
+
+def _write_md(path: Path, r: dict) -> None:
+    lines = [f"# {r['scenario']}: our {r['instance']} vs {r['plant']}", "",
+             "| figure | ours | theirs | theirs - ours |", "|---|---|---|---|"]
+    for f in r["figures"]:
+        d = f["theirs"] - f["ours"] if f["theirs"] is not None else None
+        lines.append(f"| {f['figure']} | {f['ours']:.6g} | "
+                     f"{'' if f['theirs'] is None else format(f['theirs'], '.6g')} | "
+                     f"{'' if d is None else format(d, '.3g')} |")
+    lines += ["", "## Largest trajectory differences (theirs in our units)", "",
+              "| ours | theirs | max abs | at (s) | RMS | max / our peak | rows differing |",
+              "|---|---|---|---|---|---|---|"]
+    for d in r["differences"][:15]:
+        rel = "" if d["max_rel_to_peak"] is None else f"{d['max_rel_to_peak']:.3g}"
+        lines.append(f"| {d['ours']} | {d['theirs']} | {d['max_abs']:.3g} | {d['at_s']:.6g} | "
+                     f"{d['rms']:.3g} | {rel} | {d['rows_differing']} |")
+    if r["notes"]:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name: str) -> Path:
+    """The mapped outputs of the instance (ours solid, theirs dashed) and what the largest
+    differing controller signals did, over the last 20 % of the run."""
+    from cosim.plots import plt
+
+    inst = pm.instance
+    chosen = [p for p in pairs if p[0].startswith(inst + ".")][:4]
+    others = [p for p in pairs if not p[0].startswith(inst + ".")]
+    order = {d["ours"]: i for i, d in enumerate(diffs)}
+    chosen += sorted(others, key=lambda p: order.get(p[0], 0))[:max(0, 6 - len(chosen))]
+    t = da[:, 0]
+    lo = t[-1] - 0.2 * (t[-1] - t[0])
+    wa = t >= lo
+    wb = db[:, 0] >= lo
+    fig, axes = plt.subplots(len(chosen), 1, figsize=(10, 1.9 * len(chosen) + 0.6), sharex=True, squeeze=False)
+    for ax, (a, b, e) in zip(axes[:, 0], chosen):
+        yb = db[wb, cb.index(b)]
+        ax.plot(t[wa] * 1e3, da[wa, ca.index(a)], lw=1.0, label=f"ours: {a}")
+        ax.plot(db[wb, 0] * 1e3, e.to_ours(yb) if e else yb, "--", lw=1.0, label=f"theirs: {b}")
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (ms)")
+    fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), last 20 % of the run", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
