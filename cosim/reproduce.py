@@ -290,6 +290,9 @@ def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5
     cases += [Case(f"sequential, N_h = {nh}, N_k = N_l = {nk}", "npc-steady",
                    ["method=sequential", f"N_h={nh}", f"N_k={nk}"], figs, _weight_003(nh, nk))
               for nh in nk_horizons for nk in nks if nk != 5 and nh in horizons]
+    cases += [Case(f"sequential, eq. 33 as printed (least V_O first), N_h = {nh}, N_k = N_l = 5",
+                   "npc-steady", ["method=sequential", f"N_h={nh}", "N_k=5", "ctrl.stage2=vo"], figs,
+                   _weight_003(nh, 5)) for nh in horizons if nh <= 3]
     if startup:
         cases.append(Case("start-up (Fig. 8): 0 -> 1125 rpm, N_h = 3, N_k = N_l = 4", "npc-startup", [], [
             Cell("max |V_O| over the run (Fig. 8c: within +-1 V)", "V", 1.0, "vo_peak_run_V"),

@@ -30,6 +30,13 @@ def test_sequential_balances_the_dc_link_better_than_the_standard_decoder(short)
         assert seq < t[(f"linearised, N_h = {nh}, N_k = N_l = 5", VO)]
 
 
+def test_eq33_as_printed_balances_ten_times_better_than_the_standard_decoder(short):
+    t = short[1]
+    for nh in (1, 2):
+        vo33 = t[(f"sequential, eq. 33 as printed (least V_O first), N_h = {nh}, N_k = N_l = 5", VO)]
+        assert 10 * vo33 <= t[(f"standard, N_h = {nh}, N_k = N_l = 5", VO)]
+
+
 def test_small_nk_degrades_the_balance(short):
     t = short[1]  # 003, Fig. 9c: small N_k lower the DC-link balance performance
     assert t[("sequential, N_h = 1, N_k = N_l = 1", VO)] > t[("sequential, N_h = 1, N_k = N_l = 5", VO)]
@@ -45,8 +52,9 @@ def test_visited_nodes_grow_with_horizon_and_nk_but_far_below_27_to_the_nh(short
 def test_table_format(short):
     with open(short[0] / "table.csv") as f:
         rows = list(csv.reader(f))
-    # 8 points, and the equal-f_sw rows of N_h = 1 (the target) and N_h = 2; 10 figures each
-    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 10 * 10
+    # 8 points, 2 with eq. 33 as printed, and the equal-f_sw rows of N_h = 1 (the target)
+    # and N_h = 2; 10 figures each
+    assert rows[0] == ["quantity", "case", "unit", "paper", "ours"] and len(rows) == 1 + 12 * 10
 
 
 def test_equal_switching_frequency_tuning(short):
