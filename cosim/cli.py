@@ -231,6 +231,16 @@ def cmd_export_osp(args) -> int:
     return 0
 
 
+def cmd_export_ssp(args) -> int:
+    from cosim import config, ssp
+
+    cfg = config.load(args.config, args.set)
+    path = ssp.export(cfg, Path(args.out), on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+    print(f"{path}: {len(cfg.fmus)} components, {len(cfg.connections)} connections, "
+          f"stop time {cfg.t(cfg.stop):g} s")
+    return 0
+
+
 def cmd_validate(args) -> int:
     from fmpy.validation import validate_fmu
 
@@ -305,6 +315,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
     p.set_defaults(func=cmd_export_osp)
+    p = sub.add_parser("export-ssp", help="write an SSP 1.0 archive (SystemStructure.ssd and the FMUs); "
+                       "cosim run reads it back")
+    p.add_argument("config", metavar="CONFIG|SCENARIO")
+    p.add_argument("-o", "--out", required=True, metavar="SYSTEM.ssp", help="the archive to write")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a scenario variable, else instance.variable (a start value)")
+    p.set_defaults(func=cmd_export_ssp)
     p = sub.add_parser("compare", help="run a scenario with our plant and with another FMU "
                        "(through a map file), the controller unchanged; figures and trajectories side by side")
     p.add_argument("config", metavar="SCENARIO", help="scenario name or CONFIG.toml")

@@ -138,7 +138,7 @@ def list_scenarios() -> dict[str, str]:
 def locate(name: str) -> tuple[Path, str | None]:
     """A config path or a scenario name -> (file, scenario name or None)."""
     p = Path(name)
-    if p.suffix == ".toml" or p.is_file() or "/" in name:
+    if p.suffix in (".toml", ".ssp") or p.is_file() or "/" in name:
         if not p.is_file():
             raise ConfigError(f"config file not found: {name}")
         return p, None
@@ -228,6 +228,9 @@ def _split(ref, file: str, key: str) -> tuple[str, str]:
 def load(name: str, sets: list[str] | None = None) -> Config:
     """Read and validate a config file or built-in scenario; apply ``--set`` overrides."""
     path, scenario = locate(name)
+    if path.suffix == ".ssp":  # an SSP 1.0 archive: cosim.ssp maps it to the same Config
+        from cosim import ssp
+        return ssp.load(path, sets or [])
     file = str(path)
     try:
         raw = tomllib.loads(path.read_text())

@@ -101,6 +101,9 @@ def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None) -
 def _source(cfg_name: str) -> tuple[str, str | None]:
     """(scenario name or file name, file text or None) as shipped to a worker."""
     path, scenario = config.locate(cfg_name)
+    if path.suffix == ".ssp":
+        raise ConfigError(f"{cfg_name}: a sweep takes a TOML config or a scenario name, not an SSP "
+                          "archive (run `cosim run` on the archive, or sweep the config it came from)")
     return (scenario, None) if scenario else (path.name, path.read_text())
 
 
