@@ -345,6 +345,44 @@ def _paper_003(horizons=(1, 2, 3, 4, 5), nks=(1, 4, 5, 10), nk_horizons=(1, 3, 5
                  followup=followup)
 
 
+def _next_lambda(pts: list[tuple[float, float]], target: float) -> float:
+    """The next lambda to try for a machine-side f_sw of ``target``, from the (lambda, f_sw)
+    points so far: f_sw falls with lambda, but in steps and with noise (it counts
+    commutations over 0.16 s), so once the target is bracketed the guess is interpolated
+    (log-log) inside the bracket, else extrapolated with a bounded slope; a guess already
+    tried is replaced by a geometric bisection (or a further step out). 4 significant
+    digits."""
+    def sig(x):
+        return float(f"{x:.4g}")
+
+    done = {sig(lam) for lam, _ in pts}
+    high = [p for p in pts if p[1] > target]           # switching too much: lambda too small
+    low = [p for p in pts if p[1] < target]
+    if high and low:
+        (l1, f1) = max(high, key=lambda p: p[0])
+        (l2, f2) = min(low, key=lambda p: p[0])
+        if l1 < l2 and f1 != f2:
+            x = math.log(l1) + math.log(target / f1) * math.log(l2 / l1) / math.log(f2 / f1)
+            guess = sig(math.exp(x))
+        else:
+            guess = sig(math.sqrt(l1 * l2))
+        if guess in done or not min(l1, l2) <= guess <= max(l1, l2):
+            guess = sig(math.sqrt(l1 * l2))
+        return guess
+    near = sorted(pts, key=lambda p: abs(math.log(p[1] / target)))
+    slope = -0.5                                       # f_sw ~ lambda^-0.5 until measured
+    if len(near) > 1 and near[0][0] != near[1][0] and near[0][1] != near[1][1]:
+        s = math.log(near[1][1] / near[0][1]) / math.log(near[1][0] / near[0][0])
+        slope = min(max(s, -3.0), -0.2)
+    lam, f = near[0]
+    step = min(max(math.exp(math.log(target / f) / slope), 0.25), 4.0)
+    guess = sig(lam * step)
+    while guess in done:                               # not moved enough: go further out
+        step = step ** 1.5 if step != 1.0 else (1.5 if f < target else 1 / 1.5)
+        guess = sig(lam * step)
+    return guess
+
+
 def _equal_fsw_003(run, done, horizons, figs, iterations, tol) -> list:
     """Tune lambda per N_h to the machine-side f_sw of N_h = 1 at lambda = 0.1 (see
     :func:`_paper_003`); returns the chosen (Case, result) per N_h > first."""
@@ -369,17 +407,7 @@ def _equal_fsw_003(run, done, horizons, figs, iterations, tol) -> list:
         for nh, pts in tried.items():
             if min(abs(f / target - 1.0) for _, f, _ in pts) <= tol:
                 continue
-            if len(pts) == 1:                  # no slope yet: f_sw ~ lambda^-0.5 as a first guess
-                lam, f, _ = pts[0]
-                guess = lam * (f / target) ** 2.0
-            else:                              # secant in log-log through the two closest
-                (l1, f1, _), (l2, f2, _) = sorted(pts, key=lambda p: abs(math.log(p[1] / target)))[:2]
-                slope = math.log(f2 / f1) / math.log(l2 / l1) if l1 != l2 and f1 != f2 else -0.5
-                slope = min(slope, -0.05)      # f_sw falls with lambda; keep the step bounded
-                guess = l1 * math.exp(math.log(target / f1) / slope)
-            lam_prev = pts[-1][0]
-            guess = min(max(guess, lam_prev / 4), lam_prev * 4)
-            todo.append((nh, float(f"{guess:.4g}")))
+            todo.append((nh, _next_lambda([(lam, f) for lam, f, _ in pts], target)))
         if not todo:
             break
         results = run([case(nh, lam) for nh, lam in todo], f"tune{it}")

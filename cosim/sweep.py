@@ -26,6 +26,7 @@ A sweep is a list of points, each a config (a built-in scenario or a TOML file) 
 """
 from __future__ import annotations
 
+import atexit
 import csv
 import hashlib
 import itertools
@@ -176,6 +177,12 @@ def run_point(name: str, text: str | None, sets: list[str], plots: bool) -> dict
 from distributed import WorkerPlugin  # noqa: E402  (dask is only needed for sweeps)
 
 
+def _leave_without_finalising() -> None:
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
 class BuildFmus(WorkerPlugin):
     """Dask worker plugin: build the built-in FMUs once, when the worker starts."""
 
@@ -184,6 +191,10 @@ class BuildFmus(WorkerPlugin):
     def setup(self, worker=None):
         from fmus.builder import build_all
 
+        # a worker that ran pythonfmu FMUs must not finalise its interpreter (see
+        # cosim.cli.entry): registered first, this runs last of the exit handlers and
+        # leaves before the FMUs' clean-up ("free(): corrupted unsorted chunks" otherwise)
+        atexit.register(_leave_without_finalising)
         build_all()
         import cosim.plots  # noqa: F401  (warm the worker: matplotlib, fmpy, numpy load once)
         import cosim.run  # noqa: F401

@@ -2,6 +2,7 @@
 trends of paper 003's Fig. 7, 9, 10 that hold at these horizons. The full sweep (N_h up to
 5) is the slow test below and the `cosim reproduce 003` command."""
 import csv
+import math
 
 import pytest
 
@@ -73,3 +74,20 @@ def test_full_reproduce_003(tmp_path):
     t = table(reproduce.reproduce("003", tmp_path, progress=False))
     for nh in range(1, 6):
         assert t[(f"sequential, N_h = {nh}, N_k = N_l = 5", VO)] < t[(f"standard, N_h = {nh}, N_k = N_l = 5", VO)]
+
+
+def test_next_lambda_brackets_and_never_repeats():
+    nxt = reproduce._next_lambda
+    # one point, f_sw 2 % low: lambda down by (f/target)^2 (slope -0.5 until measured)
+    assert nxt([(0.1, 1485.0)], 1516.0) == pytest.approx(0.1 * (1485 / 1516) ** 2, rel=1e-3)
+    # a flat step (same f_sw at two lambdas) must not send the guess far out
+    g = nxt([(0.1, 1485.0), (0.096, 1484.9)], 1516.0)
+    assert 0.096 / 4 <= g < 0.096
+    # bracketed: inside the bracket, log-log interpolation
+    g = nxt([(0.1, 1485.0), (0.096, 1484.9), (0.0664, 1559.4)], 1516.0)
+    assert 0.0664 < g < 0.096
+    x = math.exp(math.log(0.0664) + math.log(1516 / 1559.4) * math.log(0.096 / 0.0664) / math.log(1484.9 / 1559.4))
+    assert g == pytest.approx(x, rel=1e-3)
+    # a guess already tried is replaced by the geometric middle of the bracket
+    pts = [(0.05, 1600.0), (0.0707, 1516.5), (0.1, 1400.0)]
+    assert nxt(pts + [(0.07071, 1530.0)], 1516.0) not in {p[0] for p in pts}
