@@ -60,6 +60,17 @@ better leaf; either bounds the next best), ``inf`` if there is none. Both forms 
 same sequences (see Ties); the repeated form visits more nodes, since every call starts
 again from the root.
 
+Speed: for the levels ``(-1, 0, 1)`` and ``n`` a multiple of 3 (the 3L-NPC) both forms run
+the same tree in a form written for CPython (:func:`_search3`; the general one,
+:func:`_search`, for other levels): one call per step of three rows (nested loops)
+instead of one per row; the children order from the centre (``c_i / H_ii`` against 0
+and ``+-1/2``; equal increments to the smaller level, as the sort), with only the
+increments that are tested computed; and the centres not as dot products but updated
+when a step is decided, from a table of what each of its 27 states subtracts (one
+matrix product per search). These centres round differently in the last bits; no
+result depends on that (the pruning margin, Ties), and the tree only where two
+children's increments are equal up to rounding (their order could swap).
+
 Visited nodes
 -------------
 ``visited`` counts every node (a prefix ``U_{i..n-1}``, leaves included, the root not)
@@ -67,7 +78,8 @@ whose partial distance ``d_i`` is computed and compared with the radius: the nod
 loop of Alg. 1 lines 2-5, whether the test then passes (the node is expanded, or the
 leaf accepted) or fails (pruned). A removed leaf of the repeated form still counts. The
 siblings after the first child outside the radius are not reached and not counted (the
-Schnorr-Euchner sort computes their increments, three multiplications, but tests nothing).
+general form's sort computes their increments but tests nothing; the ``(-1, 0, 1)`` form
+does not compute them).
 The full tree has ``sum_{i=1}^{n} |L|^i`` nodes; ``|L|^n = 27^N_h`` is the leaf count of
 exhaustive enumeration. Fig. 7 adds the counts of the machine and the grid side and
 averages over a run: the caller adds two ``visited``.
@@ -111,9 +123,11 @@ PRUNE_REL -    1e-9       our choice: pruning margin, >> rounding, >> TIE_REL
 from __future__ import annotations
 
 import math
+from functools import lru_cache
+from operator import sub as _sub
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dtrtrs
 
 #: Relative tie tolerance on ``d``: ``d <= g + TIE_REL (1 + g)`` ties with ``g``.
 TIE_REL = 1e-12
@@ -121,6 +135,8 @@ TIE_REL = 1e-12
 PRUNE_REL = 1e-9
 #: Largest tree :func:`exhaustive_nbest` accepts (number of sequences).
 EXHAUSTIVE_MAX = 3 ** 12
+#: Up to this many sequences, :func:`lsq_costs` works on all at once (the same result).
+_LSQ_FEW = 64
 
 
 # -- problem construction ------------------------------------------------------------------
@@ -184,7 +200,16 @@ def quadratic_to_lsq(Q, f, c=0.0):
     if Q.ndim != 2 or Q.shape[0] != Q.shape[1] or Q.shape[0] != f.size:
         raise ValueError(f"Q must be (n, n) and f (n,), got {Q.shape} and {f.shape}")
     H = np.linalg.cholesky(0.5 * (Q + Q.T)).T
-    ubar = -solve_triangular(H, f, trans="T", lower=False)
+    if not (np.isfinite(H).all() and np.isfinite(f).all()):
+        raise ValueError("Q and f must be finite")
+    if f.size == 0:
+        return H, np.zeros(0), float(c)
+    # The LAPACK call of scipy.linalg.solve_triangular(H, f, trans="T") (H, the transpose
+    # of a C-ordered factor, is Fortran-ordered), without its checks: the same ubar.
+    x, info = dtrtrs(H, f, lower=0, trans=1)
+    if info:
+        raise np.linalg.LinAlgError(f"H^T x = f: LAPACK trtrs info = {info}")
+    ubar = -x
     return H, ubar, float(c - ubar @ ubar)
 
 
@@ -198,18 +223,41 @@ def lsq_costs(H, ubar, U):
     how many others are evaluated with it. This is the cost the ranking uses.
     """
     H = np.asarray(H, float)
-    ubar = np.asarray(ubar, float)
+    ubar = np.asarray(ubar, float).reshape(-1)
     U = np.asarray(U, float)
     if U.ndim == 1:
         U = U[None, :]
+    return _lsq_costs(np.triu(H), ubar, U, few=bool(np.isfinite(U).all()))
+
+
+def _lsq_costs(H, ubar, U, few=True):
+    """:func:`lsq_costs` of float arrays, ``H`` (n, n) upper triangular, ``U`` (k, n);
+    ``few=False``: never the form for few sequences (which needs a finite ``U``)."""
     n = H.shape[0]
-    total = np.zeros(U.shape[0])
-    for i in range(n):
-        r = -ubar[i] + H[i, i] * U[:, i]
-        for j in range(i + 1, n):
-            r = r + H[i, j] * U[:, j]
-        total = total + r * r
-    return total
+    k = U.shape[0]
+    if k > _LSQ_FEW or n == 0 or not few:
+        # many sequences: the loop of the docstring, vectorised over the sequences
+        total = np.zeros(k)
+        for i in range(n):
+            r = -ubar[i] + H[i, i] * U[:, i]
+            for j in range(i + 1, n):
+                r = r + H[i, j] * U[:, j]
+            total = total + r * r
+        return total
+    # few sequences (a search's candidates): the same operations in a handful of calls.
+    # The terms along axis 0, M[0] = -ubar, M[1 + j][i] = H_ij U_j, added by running sums
+    # (np.add.accumulate: one term after the other in index order, where a reduction may
+    # sum pairwise); the zero terms j < i change at most the sign of a zero.
+    M = np.empty((n + 1, n, k))
+    M[0] = -ubar[:, None]
+    np.multiply(H.T[:, :, None], U.T[:, None, :], out=M[1:])
+    r = np.add.accumulate(M, axis=0)[-1]
+    return np.add.accumulate(r * r, axis=0)[-1]
+
+
+@lru_cache(maxsize=None)
+def _strict_lower(n):
+    return np.tri(n, k=-1, dtype=bool)
 
 
 def _commutations(U, u_prev, m):
@@ -243,23 +291,28 @@ def _check(H, ubar, n_best, levels, u_prev, m):
     n = ubar.size
     if H.shape != (n, n):
         raise ValueError(f"H must be ({n}, {n}), got {H.shape}")
-    if np.any(np.tril(H, -1) != 0.0):
+    if n == 0:
+        raise ValueError("H and ubar must not be empty")
+    if np.count_nonzero(H[_strict_lower(n)]):
         raise ValueError("H must be upper triangular")
-    if not np.all(np.diag(H) > 0.0) or not np.all(np.isfinite(H)) \
-            or not np.all(np.isfinite(ubar)):
+    if not (H.diagonal().min() > 0.0 and np.isfinite(H).all() and np.isfinite(ubar).all()):
         raise ValueError("H needs a positive diagonal; H and ubar must be finite")
     n_best = int(n_best)
     if n_best < 1:
         raise ValueError("n_best must be >= 1")
-    raw = tuple(levels)
-    lv = sorted({int(x) for x in raw})
-    if not raw or len(lv) != len(raw) or any(float(x) != int(x) for x in raw):
-        raise ValueError(f"levels must be distinct integers, got {levels!r}")
+    if type(levels) is tuple and levels == _LEVELS3:
+        lv = _LEVELS3
+    else:
+        raw = tuple(levels)
+        lv = sorted({int(x) for x in raw})
+        if not raw or len(lv) != len(raw) or any(float(x) != int(x) for x in raw):
+            raise ValueError(f"levels must be distinct integers, got {levels!r}")
+        lv = tuple(float(x) for x in lv)
     if u_prev is not None:
         u_prev = np.asarray(u_prev, float).reshape(-1)
         if u_prev.size != m or n % m:
             raise ValueError(f"u_prev needs m = {m} elements and n = {n} a multiple of m")
-    return H, ubar, n, n_best, tuple(float(x) for x in lv), u_prev
+    return H, ubar, n, n_best, lv, u_prev
 
 
 def _finish(H, ubar, leaves, n_best, radius2, u_prev, m, n):
@@ -267,11 +320,38 @@ def _finish(H, ubar, leaves, n_best, radius2, u_prev, m, n):
     if not leaves:
         return np.zeros((0, n), dtype=int), np.zeros(0)
     U = np.array(leaves, dtype=float)
-    costs = lsq_costs(H, ubar, U)
-    keep = costs <= radius2
-    U, costs = U[keep], costs[keep]
-    idx = _rank(costs, U, n_best, u_prev, m)
+    costs = _lsq_costs(H, ubar, U)
+    if radius2 < math.inf:
+        keep = costs <= radius2
+        U, costs = U[keep], costs[keep]
+        leaves = U.tolist()
+    idx = _rank_rows(costs.tolist(), leaves, n_best,
+                     None if u_prev is None else u_prev.tolist(), m)
     return U[idx].astype(int), costs[idx]
+
+
+def _rank_rows(costs, rows, n_best, u_prev, m):
+    """:func:`_rank` on Python lists (the few candidates of a search): the same order."""
+    k = len(costs)
+    order = sorted(range(k), key=costs.__getitem__)      # stable, as argsort "stable"
+    out = []
+    pos = 0
+    while len(out) < n_best and pos < k:
+        g = costs[order[pos]]
+        lim = g + TIE_REL * (1.0 + g)
+        end = pos + 1
+        while end < k and costs[order[end]] <= lim:
+            end += 1
+        grp = order[pos:end]
+        if len(grp) > 1:
+            if u_prev is None:
+                grp.sort(key=lambda i: rows[i])
+            else:
+                grp.sort(key=lambda i: (sum([abs(x - y) for x, y in zip(rows[i][:m], u_prev)]),
+                                        rows[i]))
+        out.extend(grp)
+        pos = end
+    return out[:n_best]
 
 
 # -- the search ----------------------------------------------------------------------------
@@ -286,8 +366,10 @@ def _margin(r):
 def _search(H, ubar, n, n_best, levels, thr0, excluded):
     """Depth-first Schnorr-Euchner search keeping the ``n_best`` smallest leaves.
 
-    Returns (candidate leaves (tuples) with accumulated cost within the final pruning
-    threshold, the two smallest accepted (cost, leaf), visited).
+    The reference form, for any levels: one recursion per row, the centre as a dot
+    product, the children sorted by increment. Returns (candidate leaves (tuples) with
+    accumulated cost within the final pruning threshold, the two smallest accepted
+    (cost, leaf), visited).
     """
     Hl = H.tolist()
     ub = ubar.tolist()
@@ -339,6 +421,215 @@ def _search(H, ubar, n, n_best, levels, thr0, excluded):
     return [leaf for d, leaf in kept if d <= thr], top2, state[1]
 
 
+# Children orders of a node with the centre c (z = c / H_ii): nearest level first.
+_ORD_P1 = (1, 0, -1)     # z > 1/2
+_ORD_P0 = (0, 1, -1)     # 0 < z <= 1/2
+_ORD_M0 = (0, -1, 1)     # -1/2 < z <= 0
+_ORD_M1 = (-1, 0, 1)     # z <= -1/2
+_LEVELS3 = (-1.0, 0.0, 1.0)
+#: The 27 states of a step (elements 0, 1, 2), the state of ``code = 9 U_0 + 3 U_1 + U_2``
+#: in row ``code mod 27``: a list of the rows is indexed by the code, negative or not.
+_STEP27 = np.array([((k + 13) // 9 % 3 - 1, (k + 13) // 3 % 3 - 1, (k + 13) % 3 - 1)
+                    for k in range(27)], dtype=float)
+
+
+@lru_cache(maxsize=None)
+def _block_index(nb):
+    """Row and column indices of ``H_ii`` (3 per step) and ``H_01, H_02, H_12`` in a step."""
+    rows, cols = [], []
+    for s in range(nb):
+        r = 3 * s
+        rows += [r, r + 1, r + 2, r, r, r + 1]
+        cols += [r, r + 1, r + 2, r + 1, r + 2, r + 2]
+    return np.array(rows), np.array(cols)
+
+
+def _search3(H, ubar, n, n_best, thr0, excluded):
+    """:func:`_search` for the levels (-1, 0, 1) and ``n`` a multiple of 3: the same tree.
+
+    The same search (children order, pruning, ``visited``), organised by steps: the rows
+    ``3 s .. 3 s + 2`` of step ``s`` are the three levels of one call of its ``block``,
+    in nested loops. A centre is not a dot product over the decided elements: when a
+    step is decided, the centres of the rows below it are updated with a table of what
+    each of the 27 states of the step subtracts (one matrix product per search); within
+    a step at most two terms are left. This rounds differently from a dot product in the
+    last bits: the results do not depend on that (PRUNE_REL), and the tree only where
+    two children's increments are equal up to rounding (their order may swap).
+
+    ``excluded`` not None (the repeated form): skip those leaves and track the two best
+    accepted leaves (returned; ``[]`` otherwise). Leaves are tuples of int.
+    """
+    nb = n // 3
+    K = H[_block_index(nb)].reshape(nb, 6).tolist()
+    # T3[s, code, r] = sum_j H[r, 3 s + j] U_{3 s + j}, the state of that code in step s
+    T3 = _STEP27 @ H.reshape(n, nb, 3).transpose(1, 2, 0)
+    U = [0] * n
+    kept = []            # (d, leaf)
+    best = []            # the n_best smallest accepted d, ascending
+    top2 = []            # two smallest accepted (d, leaf), repeated form only
+    thr = thr0
+    visited = 0
+    purge_at = 4 * n_best + 32
+
+    def accept(d):
+        nonlocal thr
+        leaf = tuple(U)
+        if excluded is not None:
+            if leaf in excluded:
+                return
+            if len(top2) < 2:
+                top2.append((d, leaf))
+                top2.sort()
+            elif d < top2[1][0]:
+                top2[1] = (d, leaf)
+                top2.sort()
+        kept.append((d, leaf))
+        if len(best) < n_best or d < best[-1]:
+            best.append(d)
+            best.sort()
+            del best[n_best:]
+            if len(best) == n_best:
+                thr = min(thr0, _margin(best[-1]))
+        if len(kept) > purge_at:
+            kept[:] = [x for x in kept if x[0] <= thr]
+
+    # One function per step; its constants are default arguments (fast locals). A name
+    # in capitals is (0, x, -x): x times the level, indexed by the level (-1 -> last).
+    # Step s's rows are r0 = 3 s, r1, r2; q = H_ii / 2, m = -H_ii / 2 decide the order.
+    def make_block(s, deeper):
+        h0, h1, h2, h01, h02, h12 = K[s]
+        r0 = 3 * s
+        Ts = T3[s, :, :r0].tolist()     # Ts[code][r], r < 3 s: subtract from the centres
+        Ts[0] = None                    # the state (0, 0, 0) subtracts nothing
+
+        def block(dp, A, t, H0=(0.0, h0, -h0), H1=(0.0, h1, -h1), H2=(0.0, h2, -h2),
+                  H01=(0.0, h01, -h01), H02=(0.0, h02, -h02), H12=(0.0, h12, -h12),
+                  q0=0.5 * h0, q1=0.5 * h1, q2=0.5 * h2, m0=-0.5 * h0, m1=-0.5 * h1,
+                  m2=-0.5 * h2, r0=r0, r1=r0 + 1, r2=r0 + 2, Ts=Ts, deeper=deeper,
+                  P1=_ORD_P1, P0=_ORD_P0, M1=_ORD_M1, M0=_ORD_M0, U=U, sub=_sub):
+            """Below a node of partial distance ``dp`` whose centres of the rows
+            ``< 3 s + 3`` are ``A - t`` (``t`` None: ``A``); ``A - t`` is formed only if a
+            node of this step is expanded into the next one."""
+            nonlocal visited
+            v = 0
+            if t is None:
+                B = A
+                a0, a1, c2 = A[r0], A[r1], A[r2]
+            else:
+                B = None
+                a0, a1, c2 = A[r0] - t[r0], A[r1] - t[r1], A[r2] - t[r2]
+            if c2 > 0.0:
+                o2 = P1 if c2 > q2 else P0
+            else:
+                o2 = M1 if c2 <= m2 else M0
+            for l2 in o2:
+                e = c2 - H2[l2]
+                d2 = dp + e * e
+                v += 1
+                if d2 > thr:
+                    break
+                U[r2] = l2
+                c1 = a1 - H12[l2]
+                b0 = a0 - H02[l2]
+                if c1 > 0.0:
+                    o1 = P1 if c1 > q1 else P0
+                else:
+                    o1 = M1 if c1 <= m1 else M0
+                for l1 in o1:
+                    e = c1 - H1[l1]
+                    d1 = d2 + e * e
+                    v += 1
+                    if d1 > thr:
+                        break
+                    U[r1] = l1
+                    c0 = b0 - H01[l1]
+                    if c0 > 0.0:
+                        o0 = P1 if c0 > q0 else P0
+                    else:
+                        o0 = M1 if c0 <= m0 else M0
+                    code = l2 + 3 * l1
+                    for l0 in o0:
+                        e = c0 - H0[l0]
+                        d0 = d1 + e * e
+                        v += 1
+                        if d0 > thr:
+                            break
+                        U[r0] = l0
+                        if B is None:
+                            B = list(map(sub, A, t))
+                        deeper(d0, B, Ts[code + 9 * l0])
+            visited += v
+        return block
+
+    def make_leaves():
+        h0, h1, h2, h01, h02, h12 = K[0]
+
+        def leaves(dp, A, t, H0=(0.0, h0, -h0), H1=(0.0, h1, -h1), H2=(0.0, h2, -h2),
+                   H01=(0.0, h01, -h01), H02=(0.0, h02, -h02), H12=(0.0, h12, -h12),
+                   q0=0.5 * h0, q1=0.5 * h1, q2=0.5 * h2, m0=-0.5 * h0, m1=-0.5 * h1,
+                   m2=-0.5 * h2, P1=_ORD_P1, P0=_ORD_P0, M1=_ORD_M1, M0=_ORD_M0, U=U,
+                   accept=accept):
+            """``block`` of step 0: its last row holds the leaves."""
+            nonlocal visited
+            v = 0
+            if t is None:
+                a0, a1, c2 = A[0], A[1], A[2]
+            else:
+                a0, a1, c2 = A[0] - t[0], A[1] - t[1], A[2] - t[2]
+            if c2 > 0.0:
+                o2 = P1 if c2 > q2 else P0
+            else:
+                o2 = M1 if c2 <= m2 else M0
+            for l2 in o2:
+                e = c2 - H2[l2]
+                d2 = dp + e * e
+                v += 1
+                if d2 > thr:
+                    break
+                U[2] = l2
+                c1 = a1 - H12[l2]
+                b0 = a0 - H02[l2]
+                if c1 > 0.0:
+                    o1 = P1 if c1 > q1 else P0
+                else:
+                    o1 = M1 if c1 <= m1 else M0
+                for l1 in o1:
+                    e = c1 - H1[l1]
+                    d1 = d2 + e * e
+                    v += 1
+                    if d1 > thr:
+                        break
+                    U[1] = l1
+                    c0 = b0 - H01[l1]
+                    if c0 > 0.0:
+                        o0 = P1 if c0 > q0 else P0
+                    else:
+                        o0 = M1 if c0 <= m0 else M0
+                    for l0 in o0:
+                        e = c0 - H0[l0]
+                        d0 = d1 + e * e
+                        v += 1
+                        if d0 > thr:
+                            break
+                        U[0] = l0
+                        accept(d0)
+            visited += v
+        return leaves
+
+    fn = make_leaves()
+    for s in range(1, nb):
+        fn = make_block(s, fn)
+    fn(0.0, ubar.tolist(), None)
+    return [leaf for d, leaf in kept if d <= thr], top2, visited
+
+
+def _run_search(H, ubar, n, n_best, levels, thr0, excluded):
+    """:func:`_search3` where it applies, else :func:`_search` (the same result)."""
+    if levels == _LEVELS3 and n % 3 == 0:
+        return _search3(H, ubar, n, n_best, thr0, excluded)
+    return _search(H, ubar, n, n_best, levels, thr0, excluded)
+
+
 def sphere_nbest(H, ubar, n_best=1, levels=(-1, 0, 1), radius2=math.inf, u_prev=None,
                  m=3):
     """The ``n_best`` best ``U in levels^n`` of ``||H U - ubar||^2``, one depth-first search.
@@ -372,7 +663,7 @@ def sphere_nbest(H, ubar, n_best=1, levels=(-1, 0, 1), radius2=math.inf, u_prev=
         Nodes visited (module docstring).
     """
     H, ubar, n, n_best, lv, u_prev = _check(H, ubar, n_best, levels, u_prev, m)
-    leaves, _, visited = _search(H, ubar, n, n_best, lv, _margin(radius2), None)
+    leaves, _, visited = _run_search(H, ubar, n, n_best, lv, _margin(radius2), None)
     sol, costs = _finish(H, ubar, leaves, n_best, radius2, u_prev, m, n)
     return sol, costs, visited
 
@@ -392,7 +683,7 @@ def sphere_nbest_repeated(H, ubar, n_best=1, levels=(-1, 0, 1), radius2=math.inf
     visited = 0
     thr = thr_max
     for _ in range(n_best):
-        leaves, top2, v = _search(H, ubar, n, 1, lv, thr, excluded)
+        leaves, top2, v = _run_search(H, ubar, n, 1, lv, thr, excluded)
         visited += v
         sol, _ = _finish(H, ubar, leaves, 1, radius2, u_prev, m, n)
         if len(sol) == 0:

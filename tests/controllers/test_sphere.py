@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from controllers import sphere
 from controllers.sphere import (
     TIE_REL, difference_matrices, exhaustive_nbest, lsq_costs, quadratic_to_lsq,
     sphere_nbest, sphere_nbest_repeated, tracking_qp,
@@ -132,6 +133,43 @@ def test_tracking_qp_equals_eq_26():
         assert lsq_costs(H, ubar, U)[0] + cp == pytest.approx(J, rel=1e-9, abs=1e-9)
 
 
+def lsq_costs_loop(H, ubar, U):
+    """The canonical cost as the docstring states it, one float at a time."""
+    out = []
+    for u in U.tolist():
+        total = 0.0
+        for i in range(len(u)):
+            r = -ubar[i] + H[i, i] * u[i]
+            for j in range(i + 1, len(u)):
+                r = r + H[i, j] * u[j]
+            total = total + r * r
+        out.append(total)
+    return np.array(out)
+
+
+def test_lsq_costs_is_the_canonical_formula_bitwise():
+    """Both evaluation paths (few and many sequences) are the loop of the docstring."""
+    rng = np.random.default_rng(12)
+    for n in (1, 2, 3, 7, 15):
+        for k in (1, 2, 9, 200):
+            H = np.triu(rng.normal(size=(n, n))) * 10.0 ** rng.integers(-3, 4)
+            ubar = rng.normal(size=n) * 10.0 ** rng.integers(-3, 4)
+            ubar[rng.random(n) < 0.2] = 0.0
+            U = rng.integers(-1, 2, size=(k, n)).astype(float)
+            expect = lsq_costs_loop(H, ubar, U)
+            np.testing.assert_array_equal(lsq_costs(H, ubar, U), expect)
+            junk = H + np.tril(rng.normal(size=(n, n)), -1)      # the lower part is unused
+            np.testing.assert_array_equal(lsq_costs(junk, ubar, U), expect)
+            np.testing.assert_array_equal(lsq_costs(H, ubar, U[0]), expect[:1])
+
+
+def test_quadratic_to_lsq_rejects_non_finite():
+    with pytest.raises(ValueError):
+        quadratic_to_lsq(np.eye(2), np.array([np.nan, 1.0]))
+    H, ubar, cp = quadratic_to_lsq(np.zeros((0, 0)), np.zeros(0), 2.0)
+    assert H.shape == (0, 0) and ubar.shape == (0,) and cp == 2.0
+
+
 # --- equality with exhaustive enumeration ------------------------------------------------
 
 def test_matches_exhaustive_random_instances():
@@ -225,6 +263,50 @@ def test_visited_definition():
     assert len(s) == 27 and v == 3 + 9 + 27
     ex, exc, _ = exhaustive_nbest(H, ubar, 27)
     np.testing.assert_array_equal(s, ex)
+
+
+def test_fast_search_is_the_reference_tree():
+    """The (-1, 0, 1) form (_search3) against the general one (_search): the same
+    candidates, visited count and runner-up costs (up to the rounding of the centres), on
+    MPC-like, random, tied and integer instances, with and without removed leaves."""
+    rng = np.random.default_rng(13)
+    makers = (lambda N_h: mpc_instance(rng, N_h)[:2],
+              lambda N_h: cyclic_tie_instance(rng, N_h)[:2],
+              lambda N_h: mpc_instance(rng, N_h, lam=0.01)[:2],
+              lambda N_h: random_instance(rng, 3 * N_h),
+              lambda N_h: integer_instance(rng, 3 * N_h))
+    cases = 0
+    for N_h in (1, 2, 3, 4):
+        for k in range(15 if N_h < 4 else 5):
+            H, ubar = makers[k % 5](N_h)
+            n = 3 * N_h
+            win = tuple(float(x) for x in exhaustive_nbest(H, ubar, 1)[0][0]) \
+                if N_h < 4 else (0.0,) * n
+            for nb in (1, 5, 10):
+                for thr, excl in ((math.inf, None), (math.inf, set()),
+                                  (sphere._margin(3.0), set()), (math.inf, {win})):
+                    ref = sphere._search(H, ubar, n, nb, sphere._LEVELS3, thr, excl)
+                    got = sphere._search3(H, ubar, n, nb, thr, excl)
+                    assert sorted(got[0]) == sorted(ref[0]) and got[2] == ref[2]
+                    if excl is not None:   # round-off of the accumulated distances
+                        assert [d for d, _ in got[1]] == \
+                            pytest.approx([d for d, _ in ref[1]], rel=1e-12, abs=1e-15)
+                    cases += 1
+    assert cases == 600
+
+
+def test_default_levels_other_lengths():
+    """n not a multiple of 3 takes the general search: still exhaustive equality."""
+    rng = np.random.default_rng(14)
+    for n in (1, 2, 4, 5, 7):
+        for _ in range(10):
+            H, ubar = random_instance(rng, n)
+            for nb in (1, 4):
+                ex, exc, _ = exhaustive_nbest(H, ubar, nb)
+                for fn in (sphere_nbest, sphere_nbest_repeated):
+                    s, c, _ = fn(H, ubar, nb)
+                    np.testing.assert_array_equal(s, ex)
+                    np.testing.assert_array_equal(c, exc)
 
 
 def test_invalid_arguments():
