@@ -209,6 +209,9 @@ def cmd_compare(args) -> int:
     for f in r["figures"]:
         th = "" if f["theirs"] is None else f"{f['theirs']:.6g}"
         print(f"{f['figure']:{w}s}  {f['ours']:12.6g}  {th:>12s}")
+    wa, wb = r["wall_s"]
+    if wa is not None and wb is not None:
+        print(f"wall time: ours {wa:.2f} s, theirs {wb:.2f} s")
     print("largest trajectory differences (theirs in our units):")
     for d in r["differences"][:8]:
         print(f"  {d['ours']} vs {d['theirs']}: max {d['max_abs']:.3g} at {d['at_s']:.6g} s, "
