@@ -281,7 +281,7 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("list", help="list scenarios and built-in FMUs")
     p.set_defaults(func=cmd_list)
     p = sub.add_parser("run", help="run a scenario or a config file")
-    p.add_argument("config", nargs="?", help=f"scenario name or CONFIG.toml (default {DEFAULT_SCENARIO})")
+    p.add_argument("config", nargs="?", help=f"scenario name, CONFIG.toml or SYSTEM.ssp (default {DEFAULT_SCENARIO})")
     p.add_argument("--out", help="results folder (default runs/NAME)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
