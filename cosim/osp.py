@@ -11,9 +11,11 @@ connection. The FMUs are copied next to the file, which names them by a relative
 
 What an OSP file cannot say is refused with a :class:`ConfigError` naming the key:
 
-- a connection with a linear transformation (``factor``, ``offset``) or between variables
-  of different types (libcosim links equal types only; :mod:`cosim.convert`'s rules have
-  no OSP counterpart);
+- a linear transformation (``factor``, ``offset``) on a connection that is not Real to
+  Real (a Real one becomes a ``<LinearTransformation>`` function between two
+  ``<SignalConnection>``s, applied at the transfer, no extra delay), or a connection
+  between variables of different types (libcosim links equal types only;
+  :mod:`cosim.convert`'s rules have no OSP counterpart);
 - a step that is not a whole number of nanoseconds (libcosim's time quantum), or not a
   whole multiple of the base step (libcosim rounds it down to one, with a log warning
   only);
@@ -98,13 +100,12 @@ def check_osp(cfg: Config, mds: dict) -> list[str]:
                               "step): libcosim would round it down to one", f,
                               f"fmus[{index[s.name]}].step")
     for c in cfg.connections:
-        if c.factor != 1.0:
-            raise ConfigError(f"factor = {c.factor!r}: an OSP VariableConnection copies the value "
-                              "unchanged (no linear transformation)", f, f"{c.key}.factor")
-        if c.offset != 0.0:
-            raise ConfigError(f"offset = {c.offset!r}: an OSP VariableConnection copies the value "
-                              "unchanged (no linear transformation)", f, f"{c.key}.offset")
         src, dst = vmaps[c.src[0]][c.src[1]], vmaps[c.dst[0]][c.dst[1]]
+        if c.transformed and not (src.type == dst.type == "Real"):
+            key = f"{c.key}.factor" if c.factor != 1.0 else f"{c.key}.offset"
+            raise ConfigError(f"factor = {c.factor!r}, offset = {c.offset!r} on a {src.type} -> "
+                              f"{dst.type} connection: an OSP LinearTransformation function takes "
+                              "Real signals only (libcosim refuses other types)", f, key)
         if src.type != dst.type:
             raise ConfigError(f"{'.'.join(c.src)} ({src.type}) -> {'.'.join(c.dst)} ({dst.type}): "
                               "an OSP VariableConnection joins variables of one type (no type "
@@ -188,9 +189,31 @@ def export_osp(cfg: Config, mds: dict, out_dir) -> Path:
             lines.append("            </InitialValues>")
         lines.append("        </Simulator>")
     lines.append("    </Simulators>")
+    # a transformed (Real) connection: a LinearTransformation function between two signal
+    # connections, as libcosim does for SSP's ssc:LinearTransformation (no extra delay)
+    functions = {c.key: f"lt_{c.src[0]}_{c.src[1]}_to_{c.dst[0]}_{c.dst[1]}"
+                 for c in cfg.connections if c.transformed}
+    if functions:
+        lines.append("    <Functions>")
+        for c in cfg.connections:
+            if c.key in functions:
+                lines.append(f"        <LinearTransformation name={quoteattr(functions[c.key])} "
+                             f"factor=\"{c.factor!r}\" offset=\"{c.offset!r}\"/>")
+        lines.append("    </Functions>")
     if cfg.connections:
         lines.append("    <Connections>")
         for c in cfg.connections:
+            if c.key in functions:
+                fn = quoteattr(functions[c.key])
+                lines += ["        <SignalConnection>",
+                          f"            <Variable simulator={quoteattr(c.src[0])} name={quoteattr(c.src[1])}/>",
+                          f"            <Signal function={fn} name=\"in\"/>",
+                          "        </SignalConnection>",
+                          "        <SignalConnection>",
+                          f"            <Variable simulator={quoteattr(c.dst[0])} name={quoteattr(c.dst[1])}/>",
+                          f"            <Signal function={fn} name=\"out\"/>",
+                          "        </SignalConnection>"]
+                continue
             lines += ["        <VariableConnection>",
                       f"            <Variable simulator={quoteattr(c.src[0])} name={quoteattr(c.src[1])}/>",
                       f"            <Variable simulator={quoteattr(c.dst[0])} name={quoteattr(c.dst[1])}/>",

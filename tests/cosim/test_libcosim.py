@@ -128,13 +128,30 @@ def _cfg(raw, name="edited.toml", sets=()):
     return config.from_dict(raw, name, list(sets), config.SCENARIO_DIR)
 
 
-@pytest.mark.parametrize("key,value", [("factor", 2.0), ("offset", 0.5)])
-def test_export_refuses_linear_transformation(tmp_path, built, key, value):
+def test_linear_transformation_on_a_real_link_matches_master(tmp_path, built):
+    """A Real connection with factor/offset becomes an OSP LinearTransformation function:
+    libcosim applies it at the transfer, as our master does (no extra delay)."""
     raw = _raw("vsi-rl-fcs-delay")
-    raw["connections"][3][key] = value  # plant.ia -> ctrl.ia
+    raw["variables"]["stop_time"] = 0.02
+    raw["connections"][3].update(factor=1.5, offset=0.25)  # plant.ia -> ctrl.ia, a biased sensor
+    cfg = _cfg(raw)
+    ours, theirs, lc = _both(cfg, tmp_path)
+    text = (tmp_path / "osp" / osp.FILE_NAME).read_text()
+    assert 'factor="1.5" offset="0.25"' in text and "<SignalConnection>" in text
+    for g in GATES:
+        np.testing.assert_array_equal(theirs[g], ours[g], err_msg=g)
+    _assert_same(ours, theirs)
+    plain = _ours(config.load("vsi-rl-fcs-delay", ["stop_time=0.02"]), tmp_path / "plain")
+    assert np.max(np.abs(plain["plant.ia"] - ours["plant.ia"])) > 0.5   # the transformation acts
+
+
+@pytest.mark.parametrize("key,value", [("factor", 2.0), ("offset", 0.5)])
+def test_export_refuses_linear_transformation_on_integers(tmp_path, built, key, value):
+    raw = _raw("vsi-rl-fcs-delay")
+    raw["connections"][0][key] = value  # ctrl.Sa -> plant.Sa, Integer
     cfg = _cfg(raw)
     mds = run.prepare(cfg)
-    with pytest.raises(ConfigError, match=rf"connections\[3\]\.{key}: {key} = "):
+    with pytest.raises(ConfigError, match=rf"connections\[0\]\.{key}: .*Real signals only"):
         osp.export_osp(cfg, mds, tmp_path / "osp")
     assert not (tmp_path / "osp").exists()
 
