@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -107,13 +106,7 @@ def load_map(path) -> PlantMap:
         if bad:
             raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_ENTRY))}", file,
                               f"{key}.{sorted(bad)[0]}")
-        nums = {}
-        for k in ("factor", "offset", "threshold"):
-            if k in v:
-                x = v[k]
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                    raise ConfigError(f"expected a finite number, got {x!r}", file, f"{key}.{k}")
-                nums[k] = float(x)
+        nums = config.transformation(v, file, key)
         if nums.get("factor", 1.0) == 0.0:
             raise ConfigError("factor 0 maps every value to the offset; expected a non-zero factor",
                               file, f"{key}.factor")
@@ -252,12 +245,14 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path) -> tuple
             else:
                 metrics[key] = _rename(v, mapped)
     plots = cfg.get("plots", {})
+    def kept(refs):
+        return [m for m in map(mapped, refs) if m is not None]
+
     for key in ("gates", "spectra"):
         if key in plots:
-            plots[key] = [mapped(r) for r in plots[key] if mapped(r) is not None]
+            plots[key] = kept(plots[key])
     if "panels" in plots:
-        panels = [[mapped(r) for r in p if mapped(r) is not None] for p in plots["panels"]]
-        plots["panels"] = [p for p in panels if p]
+        plots["panels"] = [p for p in map(kept, plots["panels"]) if p]
     return cfg, notes
 
 
@@ -275,8 +270,6 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
             plots: bool = True, progress=None) -> dict:
     """Run ``scenario`` with our plant and with ``plant`` (through ``map_file``); write and
     return the comparison (module docstring)."""
-    from fmpy import read_model_description
-
     from cosim import run
     from cosim.recorder import read_csv
 
@@ -290,13 +283,10 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
     if not plant_path.is_file():
         raise ConfigError(f"FMU not found: {plant}", key="--plant")
     try:
-        theirs_md = read_model_description(plant_path, validate=False)
-    except Exception as e:
-        raise ConfigError(f"{plant} is not a readable FMU: {e}", key="--plant") from None
+        theirs_md = run.read_fmu(plant_path)
+    except ValueError as e:
+        raise ConfigError(str(e), key="--plant") from None
     mds = run.prepare(ours_cfg)
-    if theirs_md.fmiVersion.startswith("3"):
-        from cosim import fmi3
-        fmi3.normalise(theirs_md)
     _check_entries(pm, mds[pm.instance], theirs_md, str(plant_path))
     raw, notes = their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent)
     theirs_cfg = config.from_dict(raw, pm.file, [], base=Path(pm.file).parent)
@@ -389,7 +379,7 @@ def _write_md(path: Path, r: dict) -> None:
 def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name: str) -> Path:
     """The mapped outputs of the instance (ours solid, theirs dashed) and what the largest
     differing controller signals did, over the last 20 % of the run."""
-    from cosim.plots import plt
+    from cosim.plots import plt, save
 
     inst = pm.instance
     chosen = [p for p in pairs if p[0].startswith(inst + ".")][:4]
@@ -409,7 +399,4 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (ms)")
     fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), last 20 % of the run", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=100)

@@ -33,7 +33,6 @@ _SETTABLE_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), 
 def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
     """Build missing/stale built-in FMUs, read every model description, validate the config."""
     from fmus.builder import ensure_built
-    from cosim import fmi3
 
     mds = {}
     for i, spec in enumerate(cfg.fmus):
@@ -42,19 +41,28 @@ def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
             if rebuilt and on_build:
                 on_build(spec.builtin, spec.path)
         try:
-            mds[spec.name] = read_model_description(spec.path, validate=False)
-        except Exception as e:
-            raise ConfigError(f"{spec.path} is not a readable FMU: {e}", cfg.file, f"fmus[{i}].fmu") from None
-        md = mds[spec.name]
-        if (md.fmiVersion != "2.0" and not fmi3.is_fmi3(md)) or md.coSimulation is None:
-            raise ConfigError(f"{spec.path}: expected an FMI 2.0 or 3.0 co-simulation FMU "
-                              f"(fmiVersion {md.fmiVersion}"
-                              f"{'' if md.coSimulation else ', model exchange only'})",
-                              cfg.file, f"fmus[{i}].fmu")
-        if fmi3.is_fmi3(md):
-            fmi3.normalise(md)  # Float64 -> Real, Int32 -> Integer: what check() and the master know
+            mds[spec.name] = read_fmu(spec.path)
+        except ValueError as e:
+            raise ConfigError(str(e), cfg.file, f"fmus[{i}].fmu") from None
     check(cfg, mds)
     return mds
+
+
+def read_fmu(path):
+    """The model description of an FMI 2.0 or 3.0 co-simulation FMU, FMI 3.0 types given
+    the names the master knows (:func:`cosim.fmi3.normalise`); ValueError saying why not."""
+    from cosim import fmi3
+
+    try:
+        md = read_model_description(path, validate=False)
+    except Exception as e:
+        raise ValueError(f"{path} is not a readable FMU: {e}") from None
+    if (md.fmiVersion != "2.0" and not fmi3.is_fmi3(md)) or md.coSimulation is None:
+        raise ValueError(f"{path}: expected an FMI 2.0 or 3.0 co-simulation FMU (fmiVersion "
+                         f"{md.fmiVersion}{'' if md.coSimulation else ', model exchange only'})")
+    if fmi3.is_fmi3(md):
+        fmi3.normalise(md)  # Float64 -> Real, Int32 -> Integer: what check() and the master know
+    return md
 
 
 def _type_ok(var, value) -> bool:

@@ -849,16 +849,12 @@ class _Reader:
 
     # -- against the model descriptions
     def model_description(self, c: dict):
-        from fmpy import read_model_description
+        from cosim.run import read_fmu
 
         try:
-            md = read_model_description(str(self.root / c["file"]), validate=False)
-        except Exception as e:
-            raise self.err(f"{c['loc']}: source", f"{c['file']} is not a readable FMU: {e}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise self.err(f"{c['loc']}: source", f"{c['file']}: expected an FMI 2.0 co-simulation FMU "
-                                                  f"(fmiVersion {md.fmiVersion})")
-        return md
+            return read_fmu(self.root / c["file"])
+        except ValueError as e:
+            raise self.err(f"{c['loc']}: source", str(e).replace(str(self.root / c["file"]), c["file"])) from None
 
     def check_connectors(self, c: dict, md) -> None:
         vm = {v.name: v for v in md.modelVariables}
