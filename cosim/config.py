@@ -217,6 +217,19 @@ def to_ticks(seconds, tick: float, file: str, key: str, positive: bool = True) -
     return int(k)
 
 
+def transformation(table: dict, file: str, key: str) -> dict:
+    """The ``factor``, ``offset`` and ``threshold`` a table gives (a connection, a map
+    entry), as floats; a ConfigError for anything but a finite number."""
+    nums = {}
+    for k in ("factor", "offset", "threshold"):
+        if k in table:
+            v = table[k]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"expected a finite number, got {v!r}", file, f"{key}.{k}")
+            nums[k] = float(v)
+    return nums
+
+
 def _split(ref, file: str, key: str) -> tuple[str, str]:
     if not isinstance(ref, str) or "." not in ref or ref.startswith(".") or ref.endswith("."):
         raise ConfigError(f"expected 'instance.variable', got {ref!r}", file, key)
@@ -335,13 +348,7 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
         if bad:
             raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_CONNECTION))}", file,
                               f"{key}.{sorted(bad)[0]}")
-        nums = {}
-        for k in ("factor", "offset", "threshold"):
-            if k in c:
-                v = c[k]
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise ConfigError(f"expected a finite number, got {v!r}", file, f"{key}.{k}")
-                nums[k] = float(v)
+        nums = transformation(c, file, key)
         connections.append(Connection(ref(c["from"], f"{key}.from"), ref(c["to"], f"{key}.to"), key,
                                       **nums))
     seen = {}

@@ -49,9 +49,10 @@ def converter(src_type: str, dst_type: str, factor: float = 1.0, offset: float =
 
     ``name`` is used in the error raised for a non-finite value sent to an Integer.
     """
-    if problem(src_type, dst_type, factor != 1.0 or offset != 0.0, threshold):
-        raise ValueError(problem(src_type, dst_type, factor != 1.0 or offset != 0.0, threshold))
     plain = factor == 1.0 and offset == 0.0
+    why = problem(src_type, dst_type, not plain, threshold)
+    if why:
+        raise ValueError(why)
     if src_type == dst_type and plain:
         return None                                    # Boolean/Integer arrays hold ints already
     if dst_type == "Boolean":
