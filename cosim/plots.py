@@ -30,6 +30,14 @@ import numpy as np  # noqa: E402
 from cosim import metrics as m  # noqa: E402
 
 
+def save(fig, path: Path, dpi: int = 110) -> Path:
+    """Lay out, write and close a figure; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return Path(path)
+
+
 def _siblings(name: str, columns: list[str]) -> list[str]:
     """'plant.ia' -> ['plant.ia', 'plant.ib', 'plant.ic'] where recorded."""
     if name[-1] in "abc":
@@ -76,11 +84,7 @@ def _gates(out, plots, columns, data, title):
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(f"{title}: gate signals" if title else "gate signals")
     axes[-1, 0].set_xlabel("time (ms)")
-    fig.tight_layout()
-    path = out / "gates.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save(fig, out / "gates.png")]
 
 
 def _panels(out, plots, columns, data, title):
@@ -101,11 +105,7 @@ def _panels(out, plots, columns, data, title):
         ax.legend(loc="upper right", fontsize=7, ncol=min(len(panel), 3))
     axes[0, 0].set_title(title or "time series")
     axes[-1, 0].set_xlabel("time (ms)")
-    fig.tight_layout()
-    path = out / "timeseries.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save(fig, out / "timeseries.png")]
 
 
 def _spectra(out, spec, names, columns, data, title):
@@ -126,11 +126,7 @@ def _spectra(out, spec, names, columns, data, title):
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].set_title(f"{title}: spectra" if title else "spectra")
     axes[-1, 0].set_xlabel(f"harmonic order (p.u. of {spec['f1']:g} Hz)")
-    fig.tight_layout()
-    path = out / "spectra.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save(fig, out / "spectra.png")]
 
 
 def _waveforms(out, spec, columns, data, title):
@@ -161,10 +157,7 @@ def _waveforms(out, spec, columns, data, title):
         axv.grid(alpha=0.3)
         axv.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time (ms)")
-    fig.tight_layout()
-    paths.append(out / "currents.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save(fig, out / "currents.png"))
 
     x = data[w, col[spec["current"]]]
     f, a = m.spectrum(x, dt)
@@ -185,10 +178,7 @@ def _waveforms(out, spec, columns, data, title):
     ax.set_xlabel("frequency (Hz)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "spectrum.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save(fig, out / "spectrum.png"))
     return paths
 
 

@@ -426,7 +426,7 @@ def _plot_003(out: Path, rows: list[dict]) -> list[Path]:
     THD at fixed lambda beside the THD at equal switching frequency."""
     import re
 
-    from cosim.plots import plt
+    from cosim.plots import plt, save
 
     series: dict = {}
     for r in rows:
@@ -452,11 +452,7 @@ def _plot_003(out: Path, rows: list[dict]) -> list[Path]:
         ax.grid(alpha=0.3)
         if only or ax is axes[0]:
             ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(out) / "fig7_9_10.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save(fig, Path(out) / "fig7_9_10.png")]
 
 
 PAPERS = {"002": _paper_002, "000": _paper_000, "001": _paper_001, "003": _paper_003}
