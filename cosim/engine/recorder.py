@@ -75,6 +75,11 @@ def read_csv(path: Path, columns=None, first: int = 0) -> tuple[list[str], np.nd
     path = Path(path)
     with open(path) as f:
         header = f.readline().strip().split(",")
+        empty = not f.readline()
+    if empty:  # a run that stopped before its first row: no data, and no numpy warning
+        names = header if columns is None else \
+            ["time"] + [c for c in dict.fromkeys(columns) if c in header and c != "time"]
+        return names, np.empty((0, len(names)))
     if columns is None and not first:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         return header, data

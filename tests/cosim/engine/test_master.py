@@ -156,3 +156,18 @@ def test_fmu_failure_cli_exit_status(tmp_path, probes, capsys):
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert "'plant'" in err and "fmi2DoStep" in err and "t = 0.005" in err and "probe failure" in err
+
+
+def test_read_csv_of_a_run_without_rows(tmp_path):
+    """A run that stopped before its first row leaves a header only: reading it back gives
+    zero rows of the asked-for columns, without numpy's empty-input warning."""
+    import warnings
+
+    path = tmp_path / "results.csv"
+    path.write_text("time,plant.y,ctrl.u\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cols, data = read_csv(path)
+        assert cols == ["time", "plant.y", "ctrl.u"] and data.shape == (0, 3)
+        cols, data = read_csv(path, columns=["ctrl.u", "missing"])
+        assert cols == ["time", "ctrl.u"] and data.shape == (0, 2)
