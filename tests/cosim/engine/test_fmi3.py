@@ -281,3 +281,39 @@ def test_boolean_arrays_converted_and_setup_kept():
     a._functions["fmi2SetupExperiment"](None, 0, 0.0, 0.0, 1, 0.04)
     a._functions["fmi2EnterInitializationMode"](None)
     assert fake.calls[-1] == (0, 0.0, 0.0, 1, 0.04)  # fmi3EnterInitializationMode's arguments
+
+
+def test_unrecordable_fmi3_outputs_are_named(tmp_path, built):
+    """FMI 3.0 types the master does not record (Float32, an array): left out of "every
+    output" with a notice naming them, a config error when [record] names one."""
+    fmu = native(tmp_path)
+    with zipfile.ZipFile(fmu) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    xml = members["modelDescription.xml"].decode()
+    xml = xml.replace("  </ModelVariables>", """\
+    <Float32 name="load.p" valueReference="20" causality="output" variability="continuous"
+             initial="exact" start="0"/>
+    <Float64 name="load.v" valueReference="21" causality="output" variability="continuous"
+             initial="exact" start="0 0 0"><Dimension start="3"/></Float64>
+  </ModelVariables>""").replace("  </ModelStructure>", """\
+    <Output valueReference="20" dependencies=""/>
+    <Output valueReference="21" dependencies=""/>
+  </ModelStructure>""")
+    members["modelDescription.xml"] = xml.encode()
+    edited = tmp_path / "edited.fmu"
+    with zipfile.ZipFile(edited, "w") as z:
+        for n, data in members.items():
+            z.writestr(n, data)
+    cfg_path = loop_config(tmp_path, NATIVE, "edited", fmu=edited, extra="")
+    cfg = experiment.load(cfg_path)
+    mds = experiment.prepare(cfg)
+    notes = [n for n in experiment.notices(cfg, mds) if "not recorded" in n]
+    assert len(notes) == 1 and "plant: 2 output(s) not recorded" in notes[0], notes
+    assert "load.p (a Float32)" in notes[0] and "load.v (an array of Float64)" in notes[0]
+    for name in ("load.p", "load.v"):
+        text = Path(cfg_path).read_text().replace(
+            "[record]\n", f'[record]\nvariables = ["plant.{name}"]\n')
+        Path(cfg_path).write_text(text)
+        with pytest.raises(ConfigError, match=rf"plant\.{name}.*the master records Real, Integer and Boolean"):
+            experiment.prepare(experiment.load(cfg_path))
+        Path(cfg_path).write_text(text.replace(f'variables = ["plant.{name}"]\n', ""))
