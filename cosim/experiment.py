@@ -350,7 +350,7 @@ class _Record:
         if first:
             names = figures.whole_run_signals(cfg.metrics) + [n for panel in plots.get("panels", [])
                                                              for n in panel if isinstance(n, str)]
-            wc, wd = read_csv(path, names)
+            wc, wd = read_csv(path, names) if names else (["time"], times)
             self.whole = (wc, keep(wd))
 
     @staticmethod
