@@ -267,7 +267,10 @@ def test_interrupt_ends_the_run_as_interrupted(tmp_path, built):
 
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cosim.cli", "run", "vsi-rl-fcs", "--set", "stop_time=5", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # SIGINT as a terminal gives it, also where this test runs in a background job (which
+    # starts with SIGINT ignored, and Python then keeps it ignored)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while not (out / "results.csv").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
