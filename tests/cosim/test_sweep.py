@@ -78,7 +78,9 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path):
     cmd = [sys.executable, "-m", "cosim.cli", "sweep", "vsi-rl-fcs", "--grid", "Ts=1e-4,2e-4,3e-4,4e-4,5e-4,6e-4",
            "--grid", "stop_time=0.3", "--workers", "1", "--out", str(out)]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # SIGINT as a terminal gives it, also from a background job (which starts with it ignored)
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and len(list(out.glob("points/*/done.json"))) < 2:
         time.sleep(0.05)
