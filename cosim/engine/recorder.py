@@ -6,10 +6,19 @@ the run length; the header is on disk at once, and the rows at least every
 come or not), so a process that dies or hangs loses at most that much of its record. :meth:`CsvRecorder.flush` (called by the master also when a run fails) puts every
 row computed so far on disk. Real columns get 12 significant digits (far below
 any physical resolution), Integer and Boolean columns are written as integers.
+
+The file is CSV as RFC 4180 has it: the values are numbers and need no quoting; a name in
+the header that holds a comma, a double quote, a CR or an LF (FMI names may hold anything,
+``der(x)``, ``'a,b'``) is put in double quotes, a double quote in it doubled, so any CSV
+reader (Python's :mod:`csv`) gets as many fields in every row as in the header. Other
+names are written as they are: the header of ordinary names is unchanged. Read the header
+as CSV (:func:`read_csv`), never by splitting its line at commas.
 """
 from __future__ import annotations
 
 import collections
+import csv
+import io
 import threading
 from pathlib import Path
 
@@ -26,8 +35,8 @@ class CsvRecorder:
         self.columns = ["time"] + list(columns)
         types = types or ["Real"] * len(columns)
         self._fmt = ",".join(["%.12g"] + ["%.12g" if t == "Real" else "%d" for t in types]) + "\n"
-        self._file = open(self.path, "w", newline="")
-        self._file.write(",".join(self.columns) + "\n")
+        self._file = open(self.path, "w", newline="", encoding="utf-8")
+        self._file.write(header_line(self.columns))
         self._file.flush()
         # a deque: appended by the run, emptied by either flusher, without a lock per row
         # (append and popleft are atomic); the lock keeps the two flushers' writes apart
@@ -39,7 +48,11 @@ class CsvRecorder:
         self._flusher = threading.Thread(target=self._flush_every, name="csv-flush", daemon=True)
         self._flusher.start()
 
+    error: OSError | None = None   # a write that failed (a full disk): every later write raises it
+
     def write(self, row) -> None:
+        if self.error is not None:
+            raise self.error
         lines = self._lines
         lines.append(self._fmt % tuple(row))
         if len(lines) >= _BLOCK_ROWS:
@@ -47,7 +60,10 @@ class CsvRecorder:
 
     def _flush_every(self) -> None:
         while not self._stop.wait(FLUSH_S):
-            self.flush()
+            try:
+                self.flush()
+            except OSError:   # kept in self.error; the run's next write raises it
+                return
 
     def flush(self) -> None:
         with self._lock:
@@ -55,38 +71,72 @@ class CsvRecorder:
                 return
             lines, pop = self._lines, self._lines.popleft
             n = len(lines)
-            if n:
-                self._file.write("".join([pop() for _ in range(n)]))
-                self.rows += n
-            self._file.flush()
+            try:
+                if n:
+                    self._file.write("".join([pop() for _ in range(n)]))
+                    self.rows += n
+                self._file.flush()
+            except OSError as e:   # an environment fault: name the file
+                self.error = OSError(e.errno, f"cannot write {self.path}: {e.strerror}")
+                raise self.error from None
 
     def close(self) -> None:
         self._stop.set()
         self._flusher.join(2 * FLUSH_S)
-        self.flush()
-        with self._lock:
-            self._file.close()
+        try:
+            if self.error is None:
+                self.flush()
+        finally:
+            with self._lock:
+                try:
+                    self._file.close()
+                except OSError:   # its buffer could not be written either: self.error says why
+                    pass
+        if self.error is not None:
+            raise self.error
+
+
+_SPECIAL = (",", '"', "\r", "\n")
+
+
+def header_line(names: list[str]) -> str:
+    """The CSV header of ``names`` (RFC 4180): a name holding a comma, a double quote, CR or
+    LF in double quotes with its double quotes doubled, other names as they are; ``\\n`` ends it."""
+    return ",".join('"' + n.replace('"', '""') + '"' if any(c in n for c in _SPECIAL) else n
+                    for n in names) + "\n"
+
+
+def _header(f) -> list[str]:
+    """The header record of an open results file (``newline=""``), read as CSV: a quoted name
+    may hold line breaks, so the record ends at the first line end outside quotes. Leaves
+    ``f`` at the first data row."""
+    text = f.readline()
+    while text.count('"') % 2:          # inside a quoted name: its line break is part of it
+        more = f.readline()
+        if not more:
+            raise ValueError(f"{f.name}: the header ends inside a quoted name")
+        text += more
+    rows = list(csv.reader(io.StringIO(text, newline="")))
+    return rows[0] if rows else []
 
 
 def read_csv(path: Path, columns=None, first: int = 0) -> tuple[list[str], np.ndarray]:
     """Read a results CSV back: (column names, 2-D array with one row per record). With
     ``columns`` (names), only those that exist, ``time`` first, and with ``first`` only the
-    rows from that one on: memory then grows with what is asked for, not with the record."""
-    path = Path(path)
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-        empty = not f.readline()
-    if empty:  # a run that stopped before its first row: no data, and no numpy warning
-        names = header if columns is None else \
+    rows from that one on: memory then grows with what is asked for, not with the record.
+    The header is read as CSV (names with commas, quotes or line breaks come back whole)."""
+    with open(Path(path), newline="", encoding="utf-8") as f:
+        header = _header(f)
+        wanted = header if columns is None else \
             ["time"] + [c for c in dict.fromkeys(columns) if c in header and c != "time"]
-        return names, np.empty((0, len(names)))
-    if columns is None and not first:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        return header, data
-    wanted = header if columns is None else \
-        ["time"] + [c for c in dict.fromkeys(columns) if c in header and c != "time"]
-    data = np.loadtxt(path, delimiter=",", skiprows=1 + first, ndmin=2,
-                      usecols=[header.index(c) for c in wanted])
+        rows_at = f.tell()
+        if not f.readline():  # a run that stopped before its first row: no numpy warning
+            return wanted, np.empty((0, len(wanted)))
+        f.seek(rows_at)
+        if columns is None and not first:
+            return header, np.loadtxt(f, delimiter=",", ndmin=2)
+        data = np.loadtxt(f, delimiter=",", skiprows=first, ndmin=2,
+                          usecols=[header.index(c) for c in wanted])
     return wanted, data.reshape(-1, len(wanted))
 
 
