@@ -22,7 +22,11 @@ connections to their variable with the transformation ``their = factor * ours + 
 (so a connection *from* their output gets the inverse, ``ours = (their - offset) /
 factor``), and type conversion where the types differ (:mod:`cosim.engine.convert`). The
 scenario's start values of the instance are mapped the same way; those without a mapping
-are left out and listed. Recorded variables, plots and figures follow the mapping; a
+are left out and listed. Two or more of our parameters or inputs mapped onto one of
+their variables (ours ``Ld`` and ``Lq`` both onto their ``Ls``) pass their value on only
+when they agree (in their units, to 1e-12 relative): the scenario's start value, else the
+start value in our FMU; values that differ are a config error naming both (their FMU
+cannot take both, and the runs would differ from the first step). Recorded variables, plots and figures follow the mapping; a
 figure that needs an unmapped variable is left out of their run and listed (figures of
 their run use their raw values: a factor is not undone there).
 
@@ -35,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -159,9 +164,67 @@ def _refs(x) -> list[str]:
     return []
 
 
-def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path) -> tuple[dict, list[str]]:
+def _our_start(v):
+    """The start value of our model variable ``v`` as a config value (None if it has none)."""
+    if v is None or v.start is None:
+        return None
+    text = str(v.start).strip()
+    try:
+        if v.type in ("Real", "Float64", "Float32"):
+            return float(text)
+        if v.type == "Boolean":
+            return text.lower() in ("true", "1")
+        if v.type == "String":
+            return v.start
+        return int(text)
+    except ValueError:
+        return None
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or not all(isinstance(x, (int, float)) for x in (a, b)):
+        return a == b and type(a) is type(b)
+    return math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+
+
+def _shared_targets(pm: PlantMap, start: dict, ours_md=None) -> None:
+    """Refuse two of our parameters or inputs mapped onto one of theirs with values that
+    differ: ``start`` the scenario's start values of the instance (our names), else our
+    FMU's start values (``ours_md``, when given). Values are compared in their units."""
+    from cosim.engine.fmi import variable_map
+
+    ov = variable_map(ours_md) if ours_md is not None else {}
+    onto: dict[str, list[str]] = {}
+    for name, e in pm.entries.items():
+        if name in start or (name in ov and ov[name].causality in ("parameter", "input")):
+            onto.setdefault(e.theirs, []).append(name)
+    for theirs, ours in onto.items():
+        if len(ours) < 2 or not any(n in start for n in ours):
+            continue   # none given: their FMU keeps its own start value, as for one mapping
+        known = []
+        for n in ours:
+            value, where = (start[n], "") if n in start else (_our_start(ov.get(n)), " (our FMU's start value)")
+            if value is None:
+                continue
+            e = pm.entries[n]
+            num = isinstance(value, (int, float)) and not isinstance(value, bool)
+            known.append((n, value, e.to_theirs(value) if num else value, where))
+        for n, value, t, where in known[1:]:
+            n0, v0, t0, w0 = known[0]
+            if not _same(t, t0):
+                units = "" if (t, t0) == (value, v0) else f" ({t0!r} and {t!r} in their units)"
+                raise ConfigError(f"our {pm.instance}.{n0} = {v0!r}{w0} and {pm.instance}.{n} = "
+                                  f"{value!r}{where} both map onto their {theirs!r} with different "
+                                  f"values{units}: their FMU cannot take both; map one of them, or "
+                                  "give them the same value", pm.file, f"variables.{n}")
+
+
+def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path,
+                 ours_md=None) -> tuple[dict, list[str]]:
     """The scenario's (resolved) config dict with ``pm.instance`` replaced; notes of what
-    was left out. ``base``: the scenario's folder (its relative FMU paths)."""
+    was left out. ``base``: the scenario's folder (its relative FMU paths); ``ours_md``: our
+    instance's model description (its start values, for variables mapped onto one of theirs
+    that the scenario leaves at their default)."""
     from fmus.builder import BUILTIN
 
     inst, emap = pm.instance, pm.entries
@@ -184,6 +247,7 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path) -> tuple
     spec["fmu"] = str(Path(plant_path).resolve())
     if pm.step is not None:
         spec["step"] = pm.step
+    _shared_targets(pm, spec.get("start", {}), ours_md)
     start = {}
     for k, v in spec.get("start", {}).items():
         e = emap.get(k)

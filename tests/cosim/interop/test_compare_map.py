@@ -1,0 +1,93 @@
+"""Map files of ``cosim compare`` (cosim.interop.compare): two of our parameters mapped onto
+one of theirs pass a value on only when they agree (in their units); different values are
+a config error naming the map entry, both of our variables and both values."""
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+
+import pytest
+
+from cosim import experiment
+from cosim.cli import main
+from cosim.engine.errors import ConfigError
+from cosim.engine.fmi import read_fmu
+from cosim.interop import compare
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from native_fmu import build_native_fmu, have_compiler  # noqa: E402
+
+RAW = {"fmus": [{"name": "plant", "fmu": "/nowhere/pmsm.fmu", "start": {"Ld": 1e-3, "Lq": 2e-3, "R": 0.5}}]}
+
+
+def pm_of(tmp_path, variables: str):
+    p = tmp_path / "map.toml"
+    p.write_text(f'instance = "plant"\n[variables]\n{variables}')
+    return compare.load_map(p)
+
+
+def their_start(tmp_path, variables, start, ours_md=None):
+    raw = copy.deepcopy(RAW)
+    raw["fmus"][0]["start"] = start
+    pm = pm_of(tmp_path, variables)
+    cfg, _ = compare.their_config(raw, pm, Path("/nowhere/theirs.fmu"), tmp_path, ours_md)
+    return cfg["fmus"][0]["start"]
+
+
+def test_different_values_onto_one_of_theirs_are_refused(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        their_start(tmp_path, 'Ld = "Ls"\nLq = "Ls"\nR = "Rs"\n', {"Ld": 1e-3, "Lq": 2e-3, "R": 0.5})
+    text = str(e.value)
+    assert e.value.file == str(tmp_path / "map.toml") and e.value.key == "variables.Lq", text
+    for w in ("plant.Ld = 0.001", "plant.Lq = 0.002", "their 'Ls'", "different values"):
+        assert w in text, text
+    assert "\n" not in text
+
+
+def test_equal_values_are_passed_on(tmp_path):
+    assert their_start(tmp_path, 'Ld = "Ls"\nLq = "Ls"\nR = "Rs"\n', {"Ld": 1e-3, "Lq": 1e-3, "R": 0.5}) == \
+        {"Ls": 1e-3, "Rs": 0.5}
+    # one of them given, the other without a value at all (no model description): nothing to compare
+    assert their_start(tmp_path, 'Ld = "Ls"\nLq = "Ls"\n', {"Ld": 1e-3}) == {"Ls": 1e-3}
+
+
+def test_values_are_compared_in_their_units(tmp_path):
+    variables = 'Ld = "Ls"\nLq = { name = "Ls", factor = 1e-3 }\n'   # our Lq in mH
+    assert their_start(tmp_path, variables, {"Ld": 2e-3, "Lq": 2.0}) == {"Ls": 2e-3}
+    with pytest.raises(ConfigError, match=r"plant\.Ld = 0\.002 and plant\.Lq = 3\.0 .*in their units") as e:
+        their_start(tmp_path, variables, {"Ld": 2e-3, "Lq": 3.0})
+    assert e.value.key == "variables.Lq"
+
+
+def test_a_default_of_our_fmu_counts(tmp_path, built):
+    """Our R given, our L left at our FMU's start value (0.01 H), both onto their load.R."""
+    md = read_fmu(built["vsi_rl"])
+    variables = 'R = "load.R"\nL = "load.R"\n'
+    assert their_start(tmp_path, variables, {"R": 0.01}, md) == {"load.R": 0.01}
+    with pytest.raises(ConfigError) as e:
+        their_start(tmp_path, variables, {"R": 10.0}, md)
+    assert e.value.key == "variables.L"
+    assert "plant.R = 10.0 and plant.L = 0.01 (our FMU's start value)" in str(e.value)
+
+
+@pytest.mark.skipif(not have_compiler(), reason="needs gcc and fmpy's FMI headers")
+def test_cosim_compare_refuses_it_in_one_line(tmp_path, built, capsys):
+    """Through the command line: exit 2, one line naming the map file and entry, nothing run."""
+    plant = build_native_fmu("fmi2", tmp_path / "native")
+    map_path = tmp_path / "map.toml"
+    map_path.write_text('instance = "plant"\n[variables]\nSa = "inverter.S[1]"\nSb = "inverter.S[2]"\n'
+                        'Sc = "inverter.S[3]"\nia = "load.i[1]"\nib = "load.i[2]"\nic = "load.i[3]"\n'
+                        'Vdc = "dc.V"\nR = "load.R"\nL = "load.R"\n')
+    out = tmp_path / "cmp"
+    status = main(["compare", "vsi-rl-fcs", "--plant", str(plant), "--map", str(map_path),
+                   "--set", "stop_time=0.01", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1, err
+    assert f"{map_path}: variables.L: " in err and "plant.R = 10.0 and plant.L = 0.01" in err, err
+    assert not out.exists()
+    # the same values pass on
+    ours = experiment.load("vsi-rl-fcs", ["stop_time=0.01", "plant.L=10.0"])
+    raw, _ = compare.their_config(ours.raw, compare.load_map(map_path), plant, Path(ours.file).parent,
+                                  read_fmu(built["vsi_rl"]))
+    assert raw["fmus"][0]["start"]["load.R"] == 10.0
