@@ -7,7 +7,7 @@ asks for belong to the layer that computes them, which passes its references to
 from __future__ import annotations
 
 from cosim.engine import convert
-from cosim.engine.config import Config
+from cosim.engine.config import Config, explain, near_names
 from cosim.engine.errors import ConfigError
 from cosim.engine.fmi import TYPES, variable_map
 from cosim.engine.roles import resolve, variable_step
@@ -24,6 +24,20 @@ def type_ok(var, value) -> bool:
     return isinstance(value, _SETTABLE_TYPES.get(var.type, ()))
 
 
+_EXPECTED = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false", "String": "a string"}
+
+
+def value_problem(name: str, var, value) -> str:
+    """Why ``value`` cannot be set on ``var`` (named ``name``), for a ConfigError."""
+    from cosim.engine.fmi3 import fmi3_type
+
+    typ = fmi3_type(var)
+    if var.type not in _SETTABLE_TYPES or getattr(var, "dimensions", None):
+        return (f"{name} is {'an array of ' if getattr(var, 'dimensions', None) else 'a '}{typ}, which "
+                "the master cannot set (it sets Real/Float64, Integer/Int32, Boolean and String scalars)")
+    return f"{name} is a {typ}: expected {_EXPECTED[var.type]}, got {value!r}"
+
+
 class Names:
     """The variables of every instance, looked up with a hint when a name is not there."""
 
@@ -34,7 +48,7 @@ class Names:
     def lookup(self, inst: str, var: str, key: str):
         vm = self.vmaps[inst]
         if var not in vm:
-            near = [n for n in vm if var.lower() in n.lower() or n.lower() in var.lower()][:5]
+            near = near_names(var, vm)
             hint = f" (similar: {', '.join(near)})" if near else ""
             raise ConfigError(f"instance {inst!r} has no variable {var!r}{hint}", self.file, key)
         return vm[var]
@@ -42,16 +56,51 @@ class Names:
 
 def check(cfg: Config, mds: dict) -> Names:
     """Validate ``cfg`` against the model descriptions ``mds`` (instance -> md); return the
-    name table, for the checks of the layers above."""
+    name table, for the checks of the layers above. An error in a value a ``--set`` gave
+    names that ``--set``."""
     names = Names(cfg, mds)
-    roles = resolve(cfg, mds)
-    _check_fmus(cfg, mds, names, roles)
-    _check_event_sources(cfg, names, roles)
-    _check_connections(cfg, names)
-    _check_loops(cfg, mds, roles)
-    _check_events(cfg, names)
-    _check_record(cfg, names)
+    try:
+        roles = resolve(cfg, mds)
+        _check_fmus(cfg, mds, names, roles)
+        _check_event_sources(cfg, names, roles)
+        _check_connections(cfg, names)
+        _check_loops(cfg, mds, roles)
+        _check_events(cfg, names)
+        _check_record(cfg, names)
+        if cfg.limits:
+            check_limits(cfg, mds)
+    except ConfigError as e:
+        raise explain(e, cfg.origins) from None
     return names
+
+
+# A run beyond these is refused unless --no-limits is given (Config.limits = False): a
+# stop_time typed in the wrong unit would otherwise run for days and fill the disk.
+MAX_STEPS = 10**9            # FMU steps, summed over the instances
+MAX_RESULT_BYTES = 10 * 10**9   # results.csv, at BYTES_PER_VALUE
+BYTES_PER_VALUE = 20         # the longest a value prints (12 digits, sign, exponent, comma)
+
+
+def estimate(cfg: Config, mds: dict) -> tuple[int, int]:
+    """(FMU steps, an upper bound of the bytes of results.csv) of the run ``cfg`` asks for
+    (event-aligned extra steps and edge rows not counted)."""
+    steps = sum(-(-cfg.stop // spec.step) for spec in cfg.fmus)
+    rows = cfg.stop // (cfg.record_step or min(spec.step for spec in cfg.fmus)) + 1
+    if cfg.record is not None:
+        columns = 1 + len(cfg.record)
+    else:
+        columns = 1 + sum(1 for md in mds.values() for v in md.modelVariables
+                          if v.causality == "output" and recordable(v))
+    return steps, rows * columns * BYTES_PER_VALUE
+
+
+def check_limits(cfg: Config, mds: dict) -> None:
+    steps, size = estimate(cfg, mds)
+    if steps > MAX_STEPS or size > MAX_RESULT_BYTES:
+        raise ConfigError(f"{cfg.t(cfg.stop):g} s would take {steps:.3g} FMU steps and write up to "
+                          f"{size / 1e9:.3g} GB of results; the limits are {MAX_STEPS:.0e} steps and "
+                          f"{MAX_RESULT_BYTES / 1e9:g} GB (give --no-limits to run it anyway)",
+                          cfg.file, "stop_time")
 
 
 def _check_fmus(cfg: Config, mds: dict, names: Names, roles: dict) -> None:
@@ -64,7 +113,7 @@ def _check_fmus(cfg: Config, mds: dict, names: Names, roles: dict) -> None:
                 raise ConfigError(f"{spec.name}.{name} is an {v.causality}: only parameters and "
                                   "inputs take start values", f, key)
             if not type_ok(v, value):
-                raise ConfigError(f"{spec.name}.{name} is {v.type}, got {value!r}", f, key)
+                raise ConfigError(value_problem(f"{spec.name}.{name}", v, value), f, key)
         role = roles[spec.name]
         if cfg.stop % spec.step and not variable_step(mds[spec.name]):
             raise ConfigError(f"stop_time {cfg.t(cfg.stop):g} s is not a whole number of "
@@ -197,7 +246,7 @@ def _check_events(cfg: Config, names: Names) -> None:
             raise ConfigError(f"{name} is a {v.variability or ''} {v.causality}: events set inputs "
                               "and tunable parameters", f, f"{e.key}.set")
         if not type_ok(v, e.value):
-            raise ConfigError(f"{name} is {v.type}, got {e.value!r}", f, f"{e.key}.value")
+            raise ConfigError(value_problem(name, v, e.value), f, f"{e.key}.value")
 
 
 def recordable(v) -> bool:

@@ -132,6 +132,8 @@ class Config:
     scenario: str | None = None
     timeout: float | None = None   # wall seconds a run may take (None: no limit)
     allow_nonfinite: frozenset = frozenset()   # (instance, variable) that may be NaN/inf
+    origins: dict = field(default_factory=dict)  # config key -> the --set its value came from
+    limits: bool = True          # refuse runs beyond cosim.engine.check's LIMITS (--no-limits)
 
     def fmu(self, name: str) -> FmuSpec:
         return next(f for f in self.fmus if f.name == name)
@@ -143,45 +145,85 @@ class Config:
 # -- values ------------------------------------------------------------------------------
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
         ast.Div: operator.truediv, ast.USub: operator.neg, ast.UAdd: operator.pos}
+MAX_EXPRESSION = 500        # characters of one "$..." expression
+MAX_DEPTH = 40              # nesting of operators and parentheses in it
+MAX_INT = 2**63             # an integer result beyond +-2^63 is an error (no FMI integer holds it)
+_REF = re.compile(r"\$\{?([A-Za-z_]\w*)\}?")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _evaluate(text: str, variables: dict, where: str, file: str):
+    """A ``"$..."`` value: ``"$name"`` alone is the variable as it is (a string, a bool);
+    anything else is arithmetic on numbers (+ - * / and parentheses), of bounded length and
+    depth, whose every step must stay finite (and integers within +-2^63)."""
     whole = re.fullmatch(r"\$\{?([A-Za-z_]\w*)\}?", text.strip())
-    if whole and whole.group(1) in variables and not isinstance(variables[whole.group(1)], (int, float)):
+    if whole and whole.group(1) in variables and not _is_number(variables[whole.group(1)]):
         return variables[whole.group(1)]  # "$name" alone: the variable as it is (a string, a bool)
-    expr = re.sub(r"\$\{?([A-Za-z_]\w*)\}?", r"\1", text)
+    if len(text) > MAX_EXPRESSION:
+        raise ConfigError(f"expression of {len(text)} characters; at most {MAX_EXPRESSION}", file, where)
+    expr = _REF.sub(r"\1", text)
 
-    def ev(node):
+    shown = repr(text if len(text) <= 80 else text[:60] + "...")
+
+    def fail(why):
+        raise ConfigError(f"cannot evaluate {shown}: {why}", file, where)
+
+    def checked(value):
+        if isinstance(value, float) and not math.isfinite(value):
+            fail(f"the result is {value} (it overflows)" if not math.isnan(value) else "the result is nan")
+        if isinstance(value, int) and abs(value) > MAX_INT:
+            fail("an integer beyond +-2^63")
+        return value
+
+    def ev(node, depth=0):
+        if depth > MAX_DEPTH:
+            fail(f"nested deeper than {MAX_DEPTH} levels")
         if isinstance(node, ast.Expression):
-            return ev(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
-            return node.value
+            return ev(node.body, depth + 1)
+        if isinstance(node, ast.Constant) and _is_number(node.value):
+            return checked(node.value)
         if isinstance(node, ast.Name):
             if node.id not in variables:
-                raise ConfigError(f"unknown variable ${node.id} in {text!r}; [variables] has "
+                raise ConfigError(f"unknown variable ${node.id} in {shown}; [variables] has "
                                   f"{', '.join(variables) or 'none'}", file, where)
-            return variables[node.id]
+            value = variables[node.id]
+            if not _is_number(value):
+                fail(f"${node.id} is {value!r}, not a number (arithmetic takes numbers only)")
+            return checked(value)
         if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
-            return _OPS[type(node.op)](ev(node.left), ev(node.right))
+            a, b = ev(node.left, depth + 1), ev(node.right, depth + 1)
+            if isinstance(node.op, ast.Div) and b == 0:
+                fail("division by zero")
+            try:
+                return checked(_OPS[type(node.op)](a, b))
+            except OverflowError:
+                fail("the result overflows")
         if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
-            return _OPS[type(node.op)](ev(node.operand))
-        raise ConfigError(f"cannot evaluate {text!r}: only numbers, $variables and + - * / ( )",
-                          file, where)
+            return checked(_OPS[type(node.op)](ev(node.operand, depth + 1)))
+        fail("only numbers, $variables and + - * / ( )")
 
     try:
         tree = ast.parse(expr, mode="eval")
-    except SyntaxError:
-        raise ConfigError(f"cannot evaluate {text!r}: not an arithmetic expression", file, where) from None
+    except (SyntaxError, RecursionError, MemoryError, ValueError):
+        fail("not an arithmetic expression")
     return ev(tree)
 
 
-def _substitute(value, variables: dict, where: str, file: str):
+def _substitute(value, variables: dict, where: str, file: str, uses: dict | None = None):
+    """``value`` with every ``"$..."`` string evaluated; ``uses`` (key -> variable names)
+    collects which variables each key's expression read."""
     if isinstance(value, str) and "$" in value:
+        if uses is not None:
+            uses[where] = set(_REF.findall(value))
         return _evaluate(value, variables, where, file)
     if isinstance(value, dict):
-        return {k: _substitute(v, variables, f"{where}.{k}", file) for k, v in value.items()}
+        return {k: _substitute(v, variables, f"{where}.{k}" if where else k, file, uses)
+                for k, v in value.items()}
     if isinstance(value, list):
-        return [_substitute(v, variables, f"{where}[{i}]", file) for i, v in enumerate(value)]
+        return [_substitute(v, variables, f"{where}[{i}]", file, uses) for i, v in enumerate(value)]
     return value
 
 
@@ -244,32 +286,82 @@ def load_toml(path: Path, sets: list[str] | None = None, builtin=()) -> Config:
     return from_dict(raw, file, sets or [], base=Path(path).parent, builtin=builtin)
 
 
+_TOP_TYPES = {"description": (str, "a string"), "variables": (dict, "a table of name = value"),
+              "fmus": (list, "a list of [[fmus]] tables"), "connections": (list, "a list of [[connections]] tables"),
+              "events": (list, "a list of [[events]] tables"), "record": (dict, "a [record] table"),
+              "metrics": (dict, "a [metrics] table"), "plots": (dict, "a [plots] table"),
+              "allow_nonfinite": (list, "a list of 'instance.variable'")}
+MIN_TICK, MAX_TICK = 1e-15, 1.0   # s: the master's time quantum (ticks are exact integers)
+
+
 def from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin=()) -> Config:
     """A validated :class:`Config` from a config's table ``raw`` (as TOML gives it): ``--set``
     overrides applied, ``$variables`` substituted, times in ticks, references checked
-    against the instances (not yet against the FMUs: :mod:`cosim.engine.check`)."""
+    against the instances (not yet against the FMUs: :mod:`cosim.engine.check`). An error
+    in a value that came from a ``--set`` names that ``--set`` (``Config.origins``)."""
+    origins: dict[str, str] = {}
+    try:
+        cfg = _from_dict(raw, file, sets, base, builtin, origins)
+    except ConfigError as e:
+        raise explain(e, origins) from None
+    cfg.origins = origins
+    return cfg
+
+
+def explain(e: ConfigError, origins: dict) -> ConfigError:
+    """``e`` naming the ``--set`` its key's value came from, if it came from one."""
+    if e.key is None:
+        return e
+    best = max((k for k in origins if e.key == k or e.key.startswith((k + ".", k + "["))), key=len, default=None)
+    if best is None:
+        return e
+    where = ": ".join(x for x in (e.file, e.key) if x)
+    message = str(e)[len(where) + 2:] if where else str(e)
+    return ConfigError(f"{message} (in {e.key})", e.file, origins[best])
+
+
+def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origins: dict) -> Config:
     raw = copy.deepcopy(raw)
     unknown = set(raw) - _KNOWN_TOP
     if unknown:
         raise ConfigError(f"unknown key; expected one of {', '.join(sorted(_KNOWN_TOP))}", file,
                           sorted(unknown)[0])
+    for k, (typ, what) in _TOP_TYPES.items():
+        if k in raw and not isinstance(raw[k], typ):
+            raise ConfigError(f"expected {what}, got {raw[k]!r:.60}", file, k)
+    for k in ("connections", "events"):
+        for i, x in enumerate(raw.get(k, [])):
+            if not isinstance(x, dict):
+                raise ConfigError(f"expected a table, got {x!r:.60}", file, f"{k}[{i}]")
     variables = dict(raw.get("variables", {}))
-    if not isinstance(variables, dict):
-        raise ConfigError("expected a table of name = value", file, "variables")
     fmus_raw = raw.get("fmus")
     if not isinstance(fmus_raw, list) or not fmus_raw:
         raise ConfigError("expected at least one [[fmus]] table", file, "fmus")
-    _apply_sets(sets, variables, fmus_raw, file)
+    _apply_sets(sets, variables, fmus_raw, file, origins)
+    set_vars = {name[len("variables."):]: o for name, o in origins.items() if name.startswith("variables.")}
     for k, v in variables.items():
         if isinstance(v, str) and "$" in v:
-            variables[k] = _evaluate(v, variables, f"variables.{k}", file)
+            used = set(_REF.findall(v))
+            try:
+                variables[k] = _evaluate(v, variables, f"variables.{k}", file)
+            except ConfigError as e:  # an error in a variable computed from a --set one
+                hit = sorted(used & set(set_vars))
+                raise (explain(e, {f"variables.{k}": set_vars[hit[0]]}) if hit else e) from None
+            for name in sorted(used & set(set_vars)):
+                set_vars.setdefault(k, set_vars[name])
+    uses: dict[str, set] = {}
     body = {k: v for k, v in raw.items() if k != "variables"}
-    body = _substitute(body, variables, "", file)
+    try:
+        body = _substitute(body, variables, "", file, uses)
+    except ConfigError as e:
+        _name_set_origins(uses, set_vars, origins)
+        raise explain(e, origins) from None
+    _name_set_origins(uses, set_vars, origins)
     resolved = dict(body, variables=variables)
 
     tick = body.get("tick", DEFAULT_TICK)
-    if isinstance(tick, bool) or not isinstance(tick, (int, float)) or tick <= 0:
-        raise ConfigError(f"expected a tick > 0 s, got {tick!r}", file, "tick")
+    if not _is_number(tick) or not math.isfinite(tick) or not MIN_TICK <= tick <= MAX_TICK:
+        raise ConfigError(f"expected a tick from {MIN_TICK:g} s to {MAX_TICK:g} s, got {tick!r}", file, "tick")
     if "stop_time" not in body:
         raise ConfigError("missing (expected the stop time in seconds, > 0)", file, "stop_time")
     stop = to_ticks(body["stop_time"], tick, file, "stop_time")
@@ -282,6 +374,9 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin=()) -> 
     record_step = to_ticks(rec["step"], tick, file, "record.step") if "step" in rec else None
     record = None
     if "variables" in rec:
+        if not isinstance(rec["variables"], list):
+            raise ConfigError(f"expected a list of 'instance.variable', got {rec['variables']!r:.60}", file,
+                              "record.variables")
         record = [ref(v, f"record.variables[{i}]") for i, v in enumerate(rec["variables"])]
     align = body.get("align_events", True)
     if not isinstance(align, bool):
@@ -307,8 +402,35 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin=()) -> 
                   allow_nonfinite=nonfinite)
 
 
-def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str) -> None:
-    """``--set``: a scenario variable first, then ``instance.variable`` (a start value)."""
+def _name_set_origins(uses: dict, set_vars: dict, origins: dict) -> None:
+    """Every key whose expression read a variable given (or computed from one given) by
+    ``--set`` comes from that ``--set``."""
+    for key, names in uses.items():
+        hit = sorted(n for n in names if n in set_vars)
+        if hit:
+            origins.setdefault(key, set_vars[hit[0]])
+
+
+def near_names(name: str, names) -> list[str]:
+    """Up to five of ``names`` that look like ``name``: the same but for case and ``_``,
+    one holding the other, or close in spelling (difflib)."""
+    import difflib
+
+    def fold(s):
+        return s.lower().replace("_", "")
+
+    names = list(names)
+    key = fold(name)
+    same = [n for n in names if fold(n) == key]
+    holds = [n for n in names if len(key) > 1 and len(fold(n)) > 1 and (key in fold(n) or fold(n) in key)]
+    folded = {fold(n): n for n in names}
+    close = [folded[m] for m in difflib.get_close_matches(key, list(folded), n=5, cutoff=0.7)]
+    return list(dict.fromkeys(same + close + holds))[:5]
+
+
+def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, origins: dict) -> None:
+    """``--set``: a scenario variable first, then ``instance.variable`` (a start value).
+    ``origins`` gets, per variable name or start-value key, the ``--set`` that gave it."""
     names = [f.get("name") for f in fmus_raw if isinstance(f, dict)]
     for s in sets:
         if "=" not in s:
@@ -317,14 +439,20 @@ def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str) -> 
         value = parse_value(v)
         if k in variables:
             variables[k] = value
+            origins[f"variables.{k}"] = f"--set {k}={v}"
         elif "." in k and k.split(".", 1)[0] in names:
             inst, var = k.split(".", 1)
             f = fmus_raw[names.index(inst)]
+            if not isinstance(f.get("start", {}), dict):
+                raise ConfigError("expected a table of variable = value", file, f"fmus[{names.index(inst)}].start")
             f.setdefault("start", {})[var] = value
+            origins[f"fmus[{names.index(inst)}].start.{var}"] = f"--set {k}={v}"
         else:
-            raise ConfigError(f"--set {k}: not a scenario variable ({', '.join(variables) or 'none'}) "
-                              f"nor instance.variable of an instance ({', '.join(map(str, names))})",
-                              file, "--set")
+            near = near_names(k, variables)
+            hint = f"; did you mean {' or '.join(near)}?" if near else ""
+            raise ConfigError(f"not a scenario variable ({', '.join(variables) or 'none'}) nor "
+                              f"instance.variable of an instance ({', '.join(map(str, names))}){hint}",
+                              file, f"--set {k}")
 
 
 def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
@@ -338,8 +466,9 @@ def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
             raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_FMU))}", file,
                               f"{key}.{sorted(bad)[0]}")
         name = f.get("name")
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_]\w*", name):
-            raise ConfigError(f"expected an instance name (letters, digits, _; no dots), got {name!r}",
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+            raise ConfigError(f"expected an instance name of ASCII letters, digits and _ (not first; "
+                              f"no dots), got {name!r}",
                               file, f"{key}.name")
         if name in [x.name for x in fmus]:
             raise ConfigError(f"duplicate instance name {name!r}", file, f"{key}.name")
@@ -349,7 +478,7 @@ def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
             raise ConfigError("missing (expected the communication step in seconds)", file, f"{key}.step")
         step = to_ticks(f["step"], tick, file, f"{key}.step")
         delay = f.get("delay")
-        if delay is not None and delay not in (0, 1):
+        if delay is not None and (isinstance(delay, bool) or delay not in (0, 1)):
             raise ConfigError(f"expected 0 or 1 (samples of computation delay), got {delay!r}",
                               file, f"{key}.delay")
         start = f.get("start", {})

@@ -4,6 +4,7 @@ with exit status 1, naming the parameter and the accepted range."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -120,3 +121,80 @@ def test_non_physical_parameter_fails_at_initialisation(tmp_path, capsys):
     assert "fmi2ExitInitializationMode" in err and "'plant'" in err
     assert re.search(r"parameter L = 0(\.0)? H is outside the accepted range \(0, inf\) H", err), err
     assert (tmp_path / "o" / "run.json").exists()
+
+
+# -- issue 16: bad values, wrong types, careless --set, output paths, bounds ---------------
+MINI = """stop_time = 0.01
+{top}
+[[fmus]]
+name = "{name}"
+fmu = "vsi_rl"
+step = {step}
+{fmu}
+"""
+SQUARES = "".join(f'v{i} = "$v{i - 1} * $v{i - 1}"\n' for i in range(1, 41))
+MINI_CASES = [
+    # (id, format fields, expected key, expected words)
+    ("tick-nan", {"top": "tick = nan"}, "tick", ["expected a tick from 1e-15 s to 1 s, got nan"]),
+    ("tick-inf", {"top": "tick = inf"}, "tick", ["expected a tick from 1e-15 s to 1 s, got inf"]),
+    ("tick-tiny", {"top": "tick = 1e-300"}, "tick", ["expected a tick from 1e-15 s to 1 s, got 1e-300"]),
+    ("divide-by-zero", {"top": "[variables]\nh = 25e-6", "step": '"$h / 0"'}, "fmus[0].step",
+     ["cannot evaluate '$h / 0': division by zero"]),
+    ("nested-minus", {"top": "[variables]\nh = 25e-6", "step": '"' + "-" * 100_000 + '$h"'}, "fmus[0].step",
+     ["expression of 100002 characters; at most 500"]),
+    ("deep-nesting", {"top": "[variables]\nh = 25e-6", "step": '"' + "-" * 60 + '$h"'}, "fmus[0].step",
+     ["nested deeper than 40 levels"]),
+    ("squares-float", {"top": "[variables]\nv0 = 2.0\n" + SQUARES}, "variables.v10",   # 2^(2^10) = 2^1024 > the largest double
+     ["the result is inf (it overflows)"]),
+    ("squares-int", {"top": "[variables]\nv0 = 2\n" + SQUARES}, "variables.v6", ["an integer beyond +-2^63"]),
+    ("string-arithmetic", {"top": '[variables]\nS = "abc"\nS2 = "$S * 1000000000"'}, "variables.S2",
+     ["$S is 'abc', not a number"]),
+    ("variables-number", {"top": "variables = 5"}, "variables", ["expected a table of name = value, got 5"]),
+    ("variables-string", {"top": 'variables = "ab"'}, "variables", ["expected a table of name = value, got 'ab'"]),
+    ("connections-number", {"top": "connections = 5"}, "connections", ["expected a list of [[connections]] tables"]),
+    ("connections-of-numbers", {"top": "connections = [5]"}, "connections[0]", ["expected a table, got 5"]),
+    ("events-number", {"top": "events = 5"}, "events", ["expected a list of [[events]] tables, got 5"]),
+    ("record-number", {"top": "record = 5"}, "record", ["expected a [record] table, got 5"]),
+    ("record-variables-string", {"top": '[record]\nvariables = "plant.ia"'}, "record.variables",
+     ["expected a list of 'instance.variable'"]),
+    ("metrics-number", {"top": "metrics = 5"}, "metrics", ["expected a [metrics] table, got 5"]),
+    ("delay-true", {"fmu": "delay = true"}, "fmus[0].delay", ["expected 0 or 1", "got True"]),
+    ("name-not-ascii", {"name": "pläntß"}, "fmus[0].name", ["ASCII letters, digits and _", "'pläntß'"]),
+]
+
+
+@pytest.mark.parametrize("case", MINI_CASES, ids=[c[0] for c in MINI_CASES])
+def test_bad_values_and_types(tmp_path, capsys, no_fmu_load, case):
+    _, fields, key, words = case
+    path = write(tmp_path, MINI.format(**{"top": "", "name": "plant", "step": "25e-6", "fmu": "", **fields}))
+    out = tmp_path / "o"
+    status, err = run_cli(capsys, path, "--out", str(out))
+    line = one_line(err)
+    assert status == 2 and f"{path}: {key}: " in line, line
+    for w in words:
+        assert w in line, line
+    assert not out.exists()
+
+
+def test_set_errors_name_the_set(capsys, no_fmu_load):
+    """An error in a value given by --set names the --set as typed, then the key it reached."""
+    for args, words in ((["--set", "Ts=abc"], ["--set Ts=abc: expected a time in seconds, got 'abc' (in fmus[1].step)"]),
+                        (["--set", "Ts=1e-4", "--set", "plant.R=abc"],
+                         ["--set plant.R=abc: plant.R is a Real: expected a number, got 'abc' (in fmus[0].start.R)"]),
+                        (["--set", "Iref=5"], ["--set Iref: not a scenario variable", "did you mean I_ref"]),
+                        (["--set", "ctrl.Iref=5"], ["no variable 'Iref' (similar: I_ref"])):
+        status, err = run_cli(capsys, "vsi-rl-fcs", *args)
+        line = one_line(err)
+        assert status == 2, line
+        for w in words:
+            assert w in line, line
+
+
+def test_keys_have_no_leading_dot():
+    from cosim.engine.config import from_dict
+    from cosim.engine.errors import ConfigError
+
+    raw = {"stop_time": 0.01, "fmus": [{"name": "p", "fmu": "vsi_rl", "step": 25e-6, "start": {"R": "$nope"}}]}
+    with pytest.raises(ConfigError) as e:
+        from_dict(raw, "x.ssp", [], base=Path("."), builtin=["vsi_rl"])
+    assert e.value.key == "fmus[0].start.R"

@@ -106,7 +106,7 @@ def test_set_on_an_archive(tmp_path, built):
     assert cfg.stop == 20_000_000 and cfg.fmu("ctrl").start["I_ref"] == 5.0
     with pytest.raises(ConfigError, match=r"s\.ssp: --set: Ts is a variable of the exported scenario"):
         experiment.load(str(archive), ["Ts=300e-6"])
-    with pytest.raises(ConfigError, match=r"s\.ssp: --set ctrl\.two_step: ctrl\.two_step is Boolean, got 1"):
+    with pytest.raises(ConfigError, match=r"s\.ssp: --set ctrl\.two_step=1: ctrl\.two_step is a Boolean: expected true or false, got 1"):
         experiment.load(str(archive), ["ctrl.two_step=1"])
     # an archive read back exports to the same system
     again = experiment.export_ssp(experiment.load(str(archive)), tmp_path / "again.ssp")
@@ -400,7 +400,7 @@ BAD = [
      "the FMU resources/vsi_rl.fmu has no variable 'Lx'"),
     ("parameter-type", swap('<v:Boolean value="true"/>', '<v:Real value="1"/>'),
      f"{CTRL}: ParameterBinding (line {LINE['binding']}): Parameter two_step (line {LINE['two_step']})",
-     "ctrl.two_step is Boolean, got 1.0"),
+     "ctrl.two_step is a Boolean: expected true or false, got 1.0"),
     ("parameter-value", swap('<v:Real value="8"/>', '<v:Real value="eight"/>'),
      f"Parameter I_ref (line {LINE['I_ref']})", "ssv:Real value='eight': not a valid Real"),
     ("step-vs-Ts", swap('<o:StepSizeHint value="100e-6"/>', '<o:StepSizeHint value="50e-6"/>'),
