@@ -283,9 +283,10 @@ def test_boolean_arrays_converted_and_setup_kept():
     assert fake.calls[-1] == (0, 0.0, 0.0, 1, 0.04)  # fmi3EnterInitializationMode's arguments
 
 
-def test_unrecordable_fmi3_outputs_are_named(tmp_path, built):
-    """FMI 3.0 types the master does not record (Float32, an array): left out of "every
-    output" with a notice naming them, a config error when [record] names one."""
+def edited_native(tmp_path):
+    """The native FMI 3.0 plant with variables of types the master neither records nor sets
+    added to its model description (Float32 and array outputs, a Float32 parameter):
+    enough for the checks before a run, which read the model description only."""
     fmu = native(tmp_path)
     with zipfile.ZipFile(fmu) as z:
         members = {n: z.read(n) for n in z.namelist()}
@@ -295,6 +296,7 @@ def test_unrecordable_fmi3_outputs_are_named(tmp_path, built):
              initial="exact" start="0"/>
     <Float64 name="load.v" valueReference="21" causality="output" variability="continuous"
              initial="exact" start="0 0 0"><Dimension start="3"/></Float64>
+    <Float32 name="load.k" valueReference="22" causality="parameter" variability="fixed" start="1"/>
   </ModelVariables>""").replace("  </ModelStructure>", """\
     <Output valueReference="20" dependencies=""/>
     <Output valueReference="21" dependencies=""/>
@@ -304,6 +306,21 @@ def test_unrecordable_fmi3_outputs_are_named(tmp_path, built):
     with zipfile.ZipFile(edited, "w") as z:
         for n, data in members.items():
             z.writestr(n, data)
+    return edited
+
+
+def test_a_start_value_of_a_type_the_master_cannot_set(tmp_path, built):
+    """A Float32 parameter given a start value: the type is what is wrong, not the value."""
+    cfg_path = loop_config(tmp_path, NATIVE, "f32", fmu=edited_native(tmp_path), extra='"load.k" = 2.5')
+    with pytest.raises(ConfigError, match=r"fmus\[0\]\.start\.load\.k: plant\.load\.k is a Float32, which the "
+                                          r"master cannot set \(it sets Real/Float64, Integer/Int32"):
+        experiment.prepare(experiment.load(cfg_path))
+
+
+def test_unrecordable_fmi3_outputs_are_named(tmp_path, built):
+    """FMI 3.0 types the master does not record (Float32, an array): left out of "every
+    output" with a notice naming them, a config error when [record] names one."""
+    edited = edited_native(tmp_path)
     cfg_path = loop_config(tmp_path, NATIVE, "edited", fmu=edited, extra="")
     cfg = experiment.load(cfg_path)
     mds = experiment.prepare(cfg)
