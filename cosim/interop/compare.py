@@ -126,6 +126,7 @@ def load_map(path) -> PlantMap:
 
 def check_entries(pm: PlantMap, ours_md, theirs_md, plant_path: str) -> None:
     """Names, causalities and type conversions of every entry, against both FMUs."""
+    from cosim.engine.config import near_names
     from cosim.engine.fmi import variable_map
 
     ov, tv = variable_map(ours_md), variable_map(theirs_md)
@@ -134,7 +135,7 @@ def check_entries(pm: PlantMap, ours_md, theirs_md, plant_path: str) -> None:
         if name not in ov:
             raise ConfigError(f"our {pm.instance!r} has no variable {name!r}", pm.file, key)
         if e.theirs not in tv:
-            near = [n for n in tv if e.theirs.lower() in n.lower() or n.lower() in e.theirs.lower()][:5]
+            near = near_names(e.theirs, tv)
             raise ConfigError(f"{plant_path} has no variable {e.theirs!r}"
                               + (f" (similar: {', '.join(near)})" if near else "")
                               + f"; its variables: {', '.join(list(tv)[:12])}"
