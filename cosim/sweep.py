@@ -2,14 +2,23 @@
 
 A sweep is a list of points, each a config (a built-in scenario or a TOML file) with its
 ``--set`` overrides. :func:`grid_points` makes the Cartesian product of ``--grid`` axes
-(``--zip`` axes vary together, as one more axis); ``cosim reproduce`` builds its own list.
-:func:`run_points` runs them on Dask (``dask.distributed``):
+(``--zip`` axes vary together, as one more axis), each point with the fixed ``--set``
+overrides first (a name both fixed and swept is a ConfigError); ``cosim reproduce`` builds
+its own list. :func:`run_points` runs them on Dask (``dask.distributed``):
 
 - a local cluster by default, one single-threaded worker process per core, or an existing
-  cluster (``scheduler="tcp://host:8786"``) with no other change. Workers need this package
-  installed, not a shared filesystem: a point runs in a temporary folder on its worker and
-  its files come back to the client, which writes them under ``out/points/<id>/``. (A
-  config file travels as text; FMU *paths* inside it must exist on the workers.)
+  cluster (``scheduler="tcp://host:8786"``) with no other change. ``workers`` is capped at
+  the points to run and the cores (saying so on stderr when it was asked for). Workers need
+  this package installed, not a shared filesystem: a point runs in a temporary folder on
+  its worker and its files come back to the client, which writes them under
+  ``out/points/<id>/``.
+- a config file travels as text, loaded on the worker as if it were where it is on the
+  client. An FMU given by path (relative paths are relative to the config file, as for
+  ``cosim run``) is resolved and hashed on the client. A local cluster shares the client's
+  filesystem, so the worker is given the FMU's absolute path; an existing cluster
+  (``scheduler``) is not assumed to, so the FMU's bytes are scattered to it (once per
+  file and sweep) and each point writes them into its temporary folder (``run.json``
+  names that copy).
 - FMUs are built once per worker environment, before its first point (a worker plugin),
   into that environment's FMU folder; builds are atomic and locked, so concurrent workers
   neither race nor build twice.
@@ -17,12 +26,21 @@ A sweep is a list of points, each a config (a built-in scenario or a TOML file) 
   included: :func:`estimate_cost`, times the point's ``weight`` for what the estimate cannot
   see, such as a controller's search effort), so a long point does not start last on an idle
   cluster.
-- a point is complete when its ``done.json`` exists (written last, atomically, with the
-  point's key: a hash of the config text, the overrides and the cores' sources). A rerun
-  skips complete points with the same key; a failed point writes ``failed.json`` with its
+- a point is complete when its ``done.json`` exists (written last, atomically) with the
+  point's key: a hash of the config text, the overrides, the cores' sources and every FMU
+  (a built-in one by its build hash, :func:`fmus.builder.build_hash`: its cores and
+  wrapper, what its build is made of; one given by path by the SHA-256 of the file).
+  done.json also records the SHA-256 of every file the point wrote (``results.csv``,
+  ``run.json``, plots, logs) and a digest of its own content (figures included). A rerun
+  skips a point only if its key matches and done.json and the files are intact; any other
+  point with a done.json is computed again, with one line on stderr saying why (an FMU
+  changed, a file truncated, done.json edited, ...). This guards against accidents, not
+  forgery: a digest can be recomputed. A failed point writes ``failed.json`` with its
   error, does not stop the others, and is retried on a rerun.
 - the table (``sweep.csv``; rows in point order, parameters, status, error, metrics) is
   the same whatever the number of workers, but for the timing column ``wall_s``.
+- the local cluster's scheduler serves HTTP on a free loopback port, no dashboard: no
+  "Port 8787 is already in use" warning while another cluster runs.
 """
 from __future__ import annotations
 
@@ -70,14 +88,23 @@ def _axis(spec: str, flag: str) -> tuple[str, list]:
     return name.strip(), items
 
 
-def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None) -> list[Point]:
-    """The Cartesian product of the ``grid`` axes and the ``zips`` axes (varying together).
+def _set_name(spec: str) -> str:
+    if "=" not in spec or not spec.split("=", 1)[0].strip():
+        raise ConfigError(f"--set expects NAME=VALUE, got {spec!r}", key="--set")
+    return spec.split("=", 1)[0].strip()
+
+
+def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None,
+                sets: list[str] | None = None) -> list[Point]:
+    """The Cartesian product of the ``grid`` axes and the ``zips`` axes (varying together),
+    each point with the fixed overrides ``sets`` (``--set NAME=VALUE``) first.
 
     Every point is validated (``experiment.load``) before anything runs: a bad name or value
-    is a ConfigError naming the point.
+    is a ConfigError naming the point. A name both swept and ``--set`` is a ConfigError.
     """
     axes = [_axis(g, "--grid") for g in grid]
     zipped = [_axis(z, "--zip") for z in (zips or [])]
+    fixed = list(sets or [])
     if zipped:
         n = {len(v) for _, v in zipped}
         if len(n) != 1:
@@ -86,37 +113,89 @@ def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None) -
     names = [k for k, _ in axes] + [k for k, _ in zipped]
     if len(set(names)) != len(names):
         raise ConfigError(f"a name is swept twice: {', '.join(names)}", key="--grid")
+    for s in fixed:
+        if _set_name(s) in names:
+            raise ConfigError(f"--set {s}: {_set_name(s)} is also a sweep axis (--grid/--zip); "
+                              "give it one way only", key="--set")
     zip_rows = list(zip(*[v for _, v in zipped])) if zipped else [()]
     points = []
     for combo in itertools.product(*[v for _, v in axes], zip_rows):
         values = list(combo[:-1]) + list(combo[-1])
-        sets = [f"{k}={v}" for k, v in zip(names, values)]
-        p = Point(len(points), cfg_name, sets, dict(zip(names, (config.parse_value(v) for v in values))))
+        swept = [f"{k}={v}" for k, v in zip(names, values)]
+        p = Point(len(points), cfg_name, fixed + swept,
+                  dict(zip(names, (config.parse_value(v) for v in values))))
         try:
-            experiment.load(cfg_name, sets)
+            experiment.load(cfg_name, p.sets)
         except ConfigError as e:
-            raise ConfigError(f"point {p.id} ({' '.join(sets)}): {e}") from None
+            raise ConfigError(f"point {p.id} ({' '.join(p.sets)}): {e}") from None
         points.append(p)
     return points
 
 
-def _source(cfg_name: str) -> tuple[str, str | None]:
-    """(scenario name or file name, file text or None) as shipped to a worker."""
-    path, scenario = experiment.locate(cfg_name)
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass
+class _Inputs:
+    """What a point's result depends on, read on the client: the config (file, text, scenario),
+    its overrides and every FMU (a built-in one by its build hash, one given by path by the
+    SHA-256 of its file, found where the config file says: relative to the config file)."""
+    name: str                    # the config as given (scenario name or path)
+    file: str | None             # the config file, absolute (None: a scenario name shipped by name)
+    text: str                    # the config file's text
+    scenario: str | None
+    sets: list[str]
+    fmus: dict                   # instance -> {"builtin": name, "hash": ...} or {"path": abs, "hash": sha256}
+    paths: dict                  # fmus[i] index -> absolute path of an FMU given by path
+
+    def key(self) -> str:
+        from fmus.builder import core_hash
+
+        parts = [self.name, self.text, *self.sets, core_hash(),
+                 *(f"{n}:{f.get('builtin') or ''}:{f['hash']}" for n, f in sorted(self.fmus.items()))]
+        return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:16]
+
+    def summary(self) -> dict:
+        """Recorded in done.json, to say what changed when a point is computed again."""
+        return {"config": hashlib.sha256(self.text.encode()).hexdigest(), "sets": self.sets,
+                "fmus": self.fmus}
+
+
+def _inputs(point: Point, hashes: dict | None = None) -> _Inputs:
+    from fmus.builder import build_hash
+
+    hashes = {} if hashes is None else hashes
+    path, scenario = experiment.locate(point.config)
     if path.suffix == ".ssp":
-        raise ConfigError(f"{cfg_name}: a sweep takes a TOML config or a scenario name, not an SSP "
+        raise ConfigError(f"{point.config}: a sweep takes a TOML config or a scenario name, not an SSP "
                           "archive (run `cosim run` on the archive, or sweep the config it came from)")
-    return (scenario, None) if scenario else (path.name, path.read_text())
+    cfg = experiment.load(point.config, point.sets)
+    fmus, paths = {}, {}
+    for i, spec in enumerate(cfg.fmus):
+        if spec.builtin:
+            fmus[spec.name] = {"builtin": spec.builtin, "hash": build_hash(spec.builtin)}
+            continue
+        fmu = Path(spec.path).resolve()
+        if fmu not in hashes:
+            try:
+                hashes[fmu] = _sha256_file(fmu)
+            except OSError as e:
+                raise ConfigError(f"cannot read the FMU: {e}", cfg.file, f"fmus[{i}].fmu") from None
+        fmus[spec.name] = {"path": str(fmu), "hash": hashes[fmu]}
+        paths[i] = fmu
+    file = None if scenario and not paths else str(path.resolve())
+    return _Inputs(point.config, file, path.read_text(), scenario, list(point.sets), fmus, paths)
 
 
 def point_key(point: Point) -> str:
-    from fmus.builder import core_hash
-
-    _, text = _source(point.config)
-    if text is None:
-        text = experiment.locate(point.config)[0].read_text()
-    h = hashlib.sha256("\0".join([point.config, text, *point.sets, core_hash()]).encode())
-    return h.hexdigest()[:16]
+    """The point's done-key: a hash of the config text, the overrides, the cores' sources and
+    every FMU (built-in: its build hash; by path: the SHA-256 of the file)."""
+    return _inputs(point).key()
 
 
 def estimate_cost(point: Point, cache: dict | None = None) -> int:
@@ -148,21 +227,43 @@ def estimate_cost(point: Point, cache: dict | None = None) -> int:
 
 
 # -- the worker side ---------------------------------------------------------------------
-def run_point(name: str, text: str | None, sets: list[str], plots: bool) -> dict:
-    """Run one point in a temporary folder; return its status, metrics and files."""
+def run_point(name: str, text: str | None, sets: list[str], plots: bool, file: str | None = None,
+              scenario: str | None = None, fmus: list | None = None, blobs: list | None = None) -> dict:
+    """Run one point in a temporary folder; return its status, metrics and files.
+
+    ``text is None``: ``name`` is a built-in scenario, loaded by name (the package is
+    installed on the worker). Otherwise ``text`` is the config file's text (``file`` its
+    absolute path on the client, for messages), loaded as if it were there; ``fmus`` lists
+    the FMUs given by path as ``(index in [[fmus]], absolute path on the client, file name)``:
+    each ``fmu`` entry is replaced by that absolute path (a worker sharing the client's
+    filesystem), or, with ``blobs`` (the files' bytes, in the same order), by a copy of the
+    bytes written into the point's folder (a worker that does not).
+    """
+    import tomllib
+
     from cosim.engine.errors import CosimError, RunEnded
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="cosim_point_") as tmp:
         tmp = Path(tmp)
-        src = name
-        if text is not None:
-            src = str(tmp / name)
-            Path(src).write_text(text)
         out = tmp / "out"
         result = {"status": "ok", "error": None, "metrics": {}}
         try:
-            info = experiment.run(experiment.load(src, sets), out, plots=plots)
+            if text is None:
+                cfg = experiment.load(name, sets)
+            else:
+                raw = tomllib.loads(text)
+                for j, (index, path, filename) in enumerate(fmus or []):
+                    if blobs:
+                        local = tmp / "fmus" / str(index) / filename
+                        local.parent.mkdir(parents=True)
+                        local.write_bytes(blobs[j])
+                        path = str(local)
+                    raw["fmus"][index]["fmu"] = path
+                where = file or name
+                cfg = experiment.from_dict(raw, where, sets, Path(where).parent)
+                cfg.scenario = scenario
+            info = experiment.run(cfg, out, plots=plots)
             result["metrics"] = info["metrics"]
         except CosimError as e:  # failed, or crashed / timeout
             result.update(status=e.status if isinstance(e, RunEnded) else "failed", error=str(e))
@@ -229,37 +330,109 @@ class SweepProgress:
         self.stream.flush()
 
 
-def _write_point(folder: Path, point: Point, key: str, result: dict) -> None:
+def _digest(record: dict) -> str:
+    """SHA-256 of a done.json record (as JSON reads it back) without its ``digest`` field."""
+    body = {k: v for k, v in record.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def _write_point(folder: Path, point: Point, key: str, result: dict, inputs: dict | None = None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    for name, data in result.get("files", {}).items():
+    for marker in (DONE, FAILED):  # the point is incomplete while its files are replaced
+        if (folder / marker).exists():
+            (folder / marker).unlink()
+    files = result.get("files", {})
+    for name, data in files.items():
         (folder / name).write_bytes(data)
     record = {"point": point.id, "config": point.config, "sets": point.sets, "params": point.params,
-              "key": key, "status": result["status"], "error": result["error"],
-              "metrics": result["metrics"], "wall_s": result["wall_s"]}
+              "key": key, "inputs": inputs, "status": result["status"], "error": result["error"],
+              "metrics": result["metrics"], "wall_s": result["wall_s"],
+              "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}}
+    record = json.loads(json.dumps(record, default=str))  # as a reader will see it
+    record["digest"] = _digest(record)
     marker = DONE if result["status"] == "ok" else FAILED
-    stale = folder / (FAILED if marker == DONE else DONE)
-    if stale.exists():
-        stale.unlink()
     part = folder / f".{marker}.part"
-    part.write_text(json.dumps(record, indent=1, default=str) + "\n")
+    part.write_text(json.dumps(record, indent=1) + "\n")
     os.replace(part, folder / marker)  # written last: the point is complete only now
 
 
-def _complete(folder: Path, key: str) -> dict | None:
+def _changed(old: dict | None, new: dict) -> str:
+    """What differs between the inputs recorded in done.json and the current ones."""
+    if not isinstance(old, dict):
+        return "its inputs changed (config, overrides, FMUs or the cores' sources)"
+    what = []
+    if old.get("config") != new["config"]:
+        what.append("the config file changed")
+    if old.get("sets") != new["sets"]:
+        what.append("the overrides changed")
+    ofmus = old.get("fmus") if isinstance(old.get("fmus"), dict) else {}
+    for name, f in new["fmus"].items():
+        o = ofmus.get(name) if isinstance(ofmus.get(name), dict) else None
+        if o is not None and o.get("builtin") == f.get("builtin") and o.get("hash") == f["hash"]:
+            continue  # the same FMU (if by path, perhaps moved with its tree)
+        if o is None or o.get("builtin") != f.get("builtin"):
+            what.append(f"FMU {name} is {f.get('builtin') or f['path']} now"
+                        + (f" (was {o.get('builtin') or o.get('path')})" if o else ""))
+        elif f.get("builtin"):
+            what.append(f"the sources of built-in FMU {f['builtin']} ({name}) changed")
+        else:
+            what.append(f"FMU {name} ({f['path']}) changed (SHA-256 {str(o.get('hash'))[:12]} -> {f['hash'][:12]})")
+    return ", ".join(what) or "the cores' sources or the config's name as given changed"
+
+
+def _complete(folder: Path, key: str, inputs: dict | None = None) -> tuple[dict | None, str | None]:
+    """(the point's done.json record, None) if it is complete and intact for ``key``, else
+    (None, why it must be computed again; None if it never completed)."""
     try:
-        record = json.loads((folder / DONE).read_text())
-    except (OSError, ValueError):
-        return None
-    return record if record.get("key") == key else None
+        text = (folder / DONE).read_text()
+    except FileNotFoundError:
+        return None, None
+    except OSError as e:
+        return None, f"done.json cannot be read ({e})"
+    try:
+        record = json.loads(text)
+    except ValueError:
+        return None, "done.json is not JSON"
+    if not isinstance(record, dict) or not isinstance(record.get("files"), dict) or "digest" not in record:
+        return None, "done.json records no hashes of the point's files (written by an older version)"
+    if record["digest"] != _digest(record):
+        return None, "done.json was edited after the point completed (its digest does not match)"
+    if record.get("key") != key:
+        return None, _changed(record.get("inputs"), inputs) if inputs else "its key changed"
+    for name, digest in record["files"].items():
+        path = folder / name
+        if not path.is_file():
+            return None, f"{name} is missing"
+        if _sha256_file(path) != digest:
+            return None, f"{name} does not match the hash recorded in done.json"
+    return record, None
 
 
-def _client(workers: int | None, scheduler: str | None):
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def worker_count(requested: int | None, points: int) -> int:
+    """Local worker processes for ``points`` points to run: ``requested`` (default one per
+    core), at most one per point and one per core."""
+    return max(1, min(requested or _cores(), points, _cores()))
+
+
+def _client(workers: int, scheduler: str | None):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler), None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None)
+    # The scheduler always serves HTTP (health and metrics routes) even without a dashboard,
+    # on dashboard_address or else on port 8787 (distributed.node.start_http_server's
+    # default_port), and warns "Port 8787 is already in use" when another cluster holds
+    # it. Any free port on the loopback: no warning, nothing exposed; no dashboard.
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, worker_dashboard_address=None,
+                           scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
     return Client(cluster), cluster
 
 
@@ -272,38 +445,56 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
     from fmus.builder import build_all
 
     out = Path(out)
+    stream = stream or sys.stderr
     (out / "points").mkdir(parents=True, exist_ok=True)
-    keys = {p.id: point_key(p) for p in points}
+    hashes: dict = {}
+    inputs = {p.id: _inputs(p, hashes) for p in points}
+    keys = {p.id: inputs[p.id].key() for p in points}
     records: dict[str, dict] = {}
     todo = []
     for p in points:
-        rec = _complete(out / "points" / p.id, keys[p.id])
+        rec, why = _complete(out / "points" / p.id, keys[p.id], inputs[p.id].summary())
         if rec is not None:
             records[p.id] = rec
         else:
             todo.append(p)
+            if why:
+                print(f"sweep: {p.id} computed again: {why}", file=stream)
     bar = SweepProgress(len(points), len(points) - len(todo), stream) if progress else None
     if progress and not todo:
-        print(f"sweep: all {len(points)} points complete in {out}: nothing to run",
-              file=stream or sys.stderr)
+        print(f"sweep: all {len(points)} points complete in {out}: nothing to run", file=stream)
     if todo:
+        n = None
         if not scheduler:
             build_all()  # the local workers share this machine's FMU folder: build it once here
+            n = worker_count(workers, len(todo))
+            if workers is not None and n < workers:
+                print(f"sweep: --workers {workers} capped to {n} ({len(todo)} point(s) to run, "
+                      f"{_cores()} core(s))", file=stream)
         cache: dict = {}
         priority = {p.id: int(estimate_cost(p, cache) * p.weight) for p in todo}
-        client, cluster = _client(workers, scheduler)
+        client, cluster = _client(n, scheduler)
         try:
             client.register_plugin(BuildFmus())
+            blobs: dict = {}  # a remote cluster gets the bytes of FMUs given by path, once each
             futures = {}
             for p in sorted(todo, key=lambda p: -priority[p.id]):
-                name, text = _source(p.config)
-                f = client.submit(run_point, name, text, p.sets, plots, key=f"{p.id}-{keys[p.id]}",
-                                  priority=priority[p.id], pure=False)
+                inp = inputs[p.id]
+                fmus = [(i, str(path), path.name) for i, path in sorted(inp.paths.items())]
+                if scheduler:
+                    for _, path, _ in fmus:
+                        if path not in blobs:
+                            blobs[path] = client.scatter(Path(path).read_bytes())
+                f = client.submit(run_point, inp.scenario if inp.file is None else inp.name,
+                                  None if inp.file is None else inp.text, p.sets, plots,
+                                  inp.file, inp.scenario, fmus,
+                                  [blobs[path] for _, path, _ in fmus] if scheduler else None,
+                                  key=f"{p.id}-{keys[p.id]}", priority=priority[p.id], pure=False)
                 futures[f] = p
             for f in as_completed(futures):
                 p = futures[f]
                 result = f.result()
-                _write_point(out / "points" / p.id, p, keys[p.id], result)
+                _write_point(out / "points" / p.id, p, keys[p.id], result, inputs[p.id].summary())
                 records[p.id] = {"params": p.params, "status": result["status"], "error": result["error"],
                                  "metrics": result["metrics"], "wall_s": result["wall_s"]}
                 if bar:
