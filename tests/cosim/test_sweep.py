@@ -156,3 +156,79 @@ def test_sweep_on_an_existing_cluster(tmp_path):
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
+
+
+TINY = "stop_time=0.01"  # no figure over the window, but a whole run: enough for these
+
+
+def test_set_fixes_a_value_beside_the_axes(tmp_path, capsys):
+    from cosim.cli import main
+
+    ps = sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4"], sets=["plant.R=8", TINY])
+    assert [p.sets for p in ps] == [["plant.R=8", TINY, "Ts=1e-4"], ["plant.R=8", TINY, "Ts=3e-4"]]
+    assert [p.params for p in ps] == [{"Ts": 1e-4}, {"Ts": 3e-4}]  # the table's columns: the axes
+    out = tmp_path / "s"
+    assert main(["sweep", "vsi-rl-fcs", "--grid", "Ts=1e-4,3e-4", "--set", TINY, "--set", "plant.R=8",
+                 "--workers", "1", "--out", str(out)]) == 0
+    t = table(out / "sweep.csv")
+    assert [r["Ts"] for r in t] == ["0.0001", "0.0003"] and "plant.R" not in t[0] and "stop_time" not in t[0]
+    for p in ("p0000", "p0001"):
+        info = json.loads((out / "points" / p / "run.json").read_text())
+        assert info["stop_time_s"] == 0.01
+        assert info["config"]["fmus"][0]["start"]["R"] == 8  # the scenario says 10.0
+
+
+@pytest.mark.parametrize("bad, expect", [
+    (["--grid", "Ts=1e-4,3e-4", "--set", "Ts=2e-4"], "--set Ts=2e-4: Ts is also a sweep axis"),
+    (["--zip", "Ts=1e-4,3e-4", "--set", " Ts =2e-4"], "Ts is also a sweep axis"),
+    (["--grid", "Ts=1e-4,3e-4", "--set", "stop_time"], "--set expects NAME=VALUE, got 'stop_time'"),
+    (["--grid", "Ts=1e-4,3e-4", "--set", "nosuch=1"], "--set nosuch: not a scenario variable"),
+])
+def test_a_bad_set_is_bad_input(tmp_path, capsys, bad, expect):
+    from cosim.cli import main
+
+    out = tmp_path / "s"
+    assert main(["sweep", "vsi-rl-fcs", *bad, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and expect in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_workers_are_capped_at_the_points_to_run_and_the_cores(tmp_path, capsys, monkeypatch):
+    from cosim.cli import main
+
+    cores = len(os.sched_getaffinity(0))
+    assert sweep.worker_count(None, 100) == cores and sweep.worker_count(None, 1) == 1
+    assert sweep.worker_count(cores + 5, 100) == cores and sweep.worker_count(1, 100) == 1
+    seen = []
+    client = sweep._client
+    monkeypatch.setattr(sweep, "_client", lambda n, scheduler: (seen.append(n), client(n, scheduler))[1])
+    assert main(["sweep", "vsi-rl-fcs", "--grid", "Ts=1e-4", "--set", TINY, "--workers", "64",
+                 "--out", str(tmp_path / "s")]) == 0
+    lines = [x for x in capsys.readouterr().err.splitlines() if "--workers" in x]
+    assert lines == [f"sweep: --workers 64 capped to 1 (1 point(s) to run, {cores} core(s))"]
+    assert seen == [1]  # the local cluster got one worker
+
+
+def test_no_port_8787_warning_while_another_cluster_holds_it(tmp_path, capfd):
+    import socket
+    import warnings
+
+    held = socket.socket()
+    try:
+        held.bind(("127.0.0.1", 8787))
+        held.listen()
+    except OSError:
+        pass  # another cluster holds it already: just as good
+    try:
+        with socket.socket() as probe, pytest.raises(OSError):
+            probe.bind(("127.0.0.1", 8787))  # the port is taken, whoever holds it
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            rows = sweep.run_points(sweep.grid_points("vsi-rl-fcs", [TINY]), tmp_path / "s", workers=1,
+                                    progress=False)
+    finally:
+        held.close()
+    assert [r["status"] for r in rows] == ["ok"]
+    assert [str(w.message) for w in caught if "already in use" in str(w.message)] == []
+    assert "already in use" not in capfd.readouterr().err
