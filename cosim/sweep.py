@@ -234,10 +234,11 @@ def run_point(name: str, text: str | None, sets: list[str], plots: bool, file: s
     ``text is None``: ``name`` is a built-in scenario, loaded by name (the package is
     installed on the worker). Otherwise ``text`` is the config file's text (``file`` its
     absolute path on the client, for messages), loaded as if it were there; ``fmus`` lists
-    the FMUs given by path as ``(index in [[fmus]], absolute path on the client, file name)``:
-    each ``fmu`` entry is replaced by that absolute path (a worker sharing the client's
-    filesystem), or, with ``blobs`` (the files' bytes, in the same order), by a copy of the
-    bytes written into the point's folder (a worker that does not).
+    the FMUs given by path as ``(index in [[fmus]], absolute path on the client, file name,
+    SHA-256)``: each ``fmu`` entry is replaced by that absolute path (a worker sharing the
+    client's filesystem; the point fails if the file no longer has that hash), or, with
+    ``blobs`` (the files' bytes, in the same order), by a copy of the bytes written into the
+    point's folder (a worker that does not).
     """
     import tomllib
 
@@ -253,14 +254,18 @@ def run_point(name: str, text: str | None, sets: list[str], plots: bool, file: s
                 cfg = experiment.load(name, sets)
             else:
                 raw = tomllib.loads(text)
-                for j, (index, path, filename) in enumerate(fmus or []):
+                where = file or name
+                for j, (index, path, filename, digest) in enumerate(fmus or []):
                     if blobs:
                         local = tmp / "fmus" / str(index) / filename
                         local.parent.mkdir(parents=True)
                         local.write_bytes(blobs[j])
                         path = str(local)
+                    elif not Path(path).is_file() or _sha256_file(Path(path)) != digest:
+                        raise ConfigError(f"{path} changed or went away since the sweep hashed it "
+                                          "(a rerun computes the point with the new file)",
+                                          where, f"fmus[{index}].fmu")
                     raw["fmus"][index]["fmu"] = path
-                where = file or name
                 cfg = experiment.from_dict(raw, where, sets, Path(where).parent)
                 cfg.scenario = scenario
             info = experiment.run(cfg, out, plots=plots)
@@ -465,6 +470,9 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
         print(f"sweep: all {len(points)} points complete in {out}: nothing to run", file=stream)
     if todo:
         n = None
+        if scheduler and workers is not None:
+            print(f"sweep: --workers {workers} ignored: the cluster at {scheduler} has its own workers",
+                  file=stream)
         if not scheduler:
             build_all()  # the local workers share this machine's FMU folder: build it once here
             n = worker_count(workers, len(todo))
@@ -480,15 +488,19 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
             futures = {}
             for p in sorted(todo, key=lambda p: -priority[p.id]):
                 inp = inputs[p.id]
-                fmus = [(i, str(path), path.name) for i, path in sorted(inp.paths.items())]
+                fmus = [(i, str(path), path.name, hashes[path]) for i, path in sorted(inp.paths.items())]
                 if scheduler:
-                    for _, path, _ in fmus:
+                    for i, path, _, digest in fmus:
                         if path not in blobs:
-                            blobs[path] = client.scatter(Path(path).read_bytes())
+                            data = Path(path).read_bytes()
+                            if hashlib.sha256(data).hexdigest() != digest:
+                                raise ConfigError(f"{path} changed while the sweep started; run it again",
+                                                  inp.file, f"fmus[{i}].fmu")
+                            blobs[path] = client.scatter(data)
                 f = client.submit(run_point, inp.scenario if inp.file is None else inp.name,
                                   None if inp.file is None else inp.text, p.sets, plots,
                                   inp.file, inp.scenario, fmus,
-                                  [blobs[path] for _, path, _ in fmus] if scheduler else None,
+                                  [blobs[path] for _, path, _, _ in fmus] if scheduler else None,
                                   key=f"{p.id}-{keys[p.id]}", priority=priority[p.id], pure=False)
                 futures[f] = p
             for f in as_completed(futures):

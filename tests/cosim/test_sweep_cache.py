@@ -196,3 +196,27 @@ def test_relative_fmu_path_on_a_separately_started_scheduler(base, tmp_path, fmu
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
+
+
+def test_a_changed_built_in_fmu_build_changes_the_key(monkeypatch):
+    """A built-in FMU is part of the key by its build hash (its cores and its wrapper)."""
+    from fmus import builder
+
+    p = sweep.grid_points("vsi-rl-fcs", ["plant.R=8"])[0]
+    before = sweep._inputs(p)
+    real = builder.build_hash
+    monkeypatch.setattr(builder, "build_hash", lambda name: real(name)[::-1] if name == "fcs_mpc" else real(name))
+    after = sweep._inputs(p)
+    assert after.key() != before.key()
+    assert sweep._changed(before.summary(), after.summary()) == "the sources of built-in FMU fcs_mpc (ctrl) changed"
+
+
+def test_an_fmu_changed_during_the_sweep_fails_its_point(tree, tmp_path):
+    """The local worker runs the FMU at its path only if it still has the hash the key holds."""
+    fmu = tree / "vendor" / "plant.fmu"
+    inp = sweep._inputs(sweep.grid_points(CONFIG, AXES)[0])
+    entry = [(0, str(fmu.resolve()), fmu.name, inp.fmus["plant"]["hash"])]
+    with zipfile.ZipFile(fmu, "a") as z:
+        z.writestr("documentation/note.txt", "changed after hashing\n")
+    result = sweep.run_point(inp.name, inp.text, inp.sets, False, inp.file, None, entry)
+    assert result["status"] == "failed" and "changed or went away since the sweep hashed it" in result["error"]
