@@ -235,10 +235,19 @@ def redraw(run_dir: Path) -> list[Path]:
     """Draw a finished run's plots again from its ``run.json`` and ``results.csv``."""
     import json
 
+    from cosim.engine.errors import ConfigError
     from cosim.engine.recorder import grid_rows, read_csv
 
     run_dir = Path(run_dir)
-    info = json.loads((run_dir / "run.json").read_text())
+    path = run_dir / "run.json"
+    try:
+        info = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as e:  # JSONDecodeError is a ValueError
+        raise ConfigError(f"not JSON ({str(e).splitlines()[0]}): expected the run.json cosim run writes",
+                          str(path)) from None
+    if not isinstance(info, dict):
+        raise ConfigError(f"expected a JSON object (the run.json cosim run writes), got {type(info).__name__}",
+                          str(path))
     columns, data = read_csv(run_dir / "results.csv")
     cfg = info.get("config", {})
     grid = grid_rows(data, info["record_step_s"]) if cfg.get("record", {}).get("edges") else data

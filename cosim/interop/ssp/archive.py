@@ -3,8 +3,9 @@ config) and what is taken out of it (nothing that points outside the archive).""
 from __future__ import annotations
 
 import zipfile
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 
+from cosim.engine import archive
 from cosim.engine.config import Config
 from cosim.engine.errors import ConfigError
 from cosim.interop.ssp.names import _FIXED_DATE, SSD
@@ -35,22 +36,27 @@ def member_names(cfg: Config) -> tuple[dict, dict]:
 
 
 def extract(path: Path, dest: Path) -> None:
+    """Extract an SSP archive into ``dest`` through :func:`cosim.engine.archive.extract`:
+    over the caps on members and uncompressed size, or with a member that points outside
+    the archive, it is refused before anything is extracted; so is each FMU in it before
+    its model description is read. A ConfigError naming the archive (and the FMU in it)."""
     file = str(path)
+    if not Path(path).exists():
+        raise ConfigError("config file not found", file)
     try:
-        z = zipfile.ZipFile(path)
-    except FileNotFoundError:
-        raise ConfigError("config file not found", file) from None
-    except (zipfile.BadZipFile, OSError) as e:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
         raise ConfigError(f"not an SSP archive (expected a zip file): {e}", file) from None
-    with z:
-        names = z.namelist()
-        for n in names:
-            parts = PurePosixPath(n).parts
-            if n.startswith(("/", "\\")) or ".." in parts or (parts and ":" in parts[0]):
-                raise ConfigError(f"archive member {n!r} points outside the archive", file)
-        if SSD not in names:
-            raise ConfigError(f"no {SSD} in the archive (it holds {', '.join(names[:8]) or 'nothing'})", file)
-        try:
-            z.extractall(dest)
-        except (zipfile.BadZipFile, OSError, ValueError) as e:
-            raise ConfigError(f"cannot extract the archive: {e}", file) from None
+    if SSD not in names:
+        raise ConfigError(f"no {SSD} in the archive (it holds {', '.join(names[:8]) or 'nothing'})", file)
+    try:
+        archive.extract(path, dest)
+    except archive.ArchiveError as e:
+        raise ConfigError(e.reason, file) from None
+    for n in names:  # the FMUs in it, before anything reads them
+        if n.lower().endswith(".fmu") and (Path(dest) / n).is_file():
+            try:
+                archive.check(Path(dest) / n)
+            except archive.ArchiveError as e:
+                raise ConfigError(f"{n}: {e.reason}", file) from None
