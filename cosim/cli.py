@@ -46,10 +46,41 @@ class Progress:
 
 
 # -- commands ----------------------------------------------------------------------------
+def _under_a_file(p: Path) -> Path | None:
+    """The first existing ancestor of ``p`` if it is not a folder (so ``p`` cannot be made)."""
+    for parent in p.absolute().parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def out_folder(arg: str, option: str = "--out") -> Path:
+    """An output folder as given: a ConfigError (before anything runs) if it is a file or
+    lies under one."""
+    p = Path(arg)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{p} is a file; expected a folder (existing or to be made)", key=option)
+    blocker = _under_a_file(p)
+    if blocker is not None:
+        raise ConfigError(f"{p} cannot be made: {blocker} is a file, not a folder", key=option)
+    return p
+
+
+def out_file(arg: str, option: str = "-o") -> Path:
+    """An output file as given: a ConfigError if it is a folder or lies under a file."""
+    p = Path(arg)
+    if p.is_dir():
+        raise ConfigError(f"{p} is a folder; expected the file to write", key=option)
+    blocker = _under_a_file(p)
+    if blocker is not None:
+        raise ConfigError(f"{p} cannot be made: {blocker} is a file, not a folder", key=option)
+    return p
+
+
 def cmd_build(args) -> int:
     from fmus.builder import BUILTIN, build_all, default_dir
 
-    out = Path(args.out) if args.out else default_dir()
+    out = out_folder(args.out) if args.out else default_dir()
     names = args.names or list(BUILTIN)
     for n in names:
         if n not in BUILTIN:
@@ -99,9 +130,11 @@ def cmd_run(args) -> int:
     from cosim import experiment
 
     target = args.config or DEFAULT_SCENARIO
+    out = out_folder(args.out) if args.out else None
     cfg = experiment.load(target, args.set)
+    cfg.limits = not args.no_limits
     name = cfg.scenario or Path(cfg.file).stem
-    out = Path(args.out) if args.out else Path("runs") / name
+    out = out or out_folder(str(Path("runs") / name))
     progress = Progress(name)
     try:
         info = experiment.run(cfg, out, progress=progress, timeout=args.timeout, overwrite=args.overwrite,
@@ -126,7 +159,7 @@ def cmd_sweep(args) -> int:
         raise ConfigError("expected at least one --grid or --zip axis", key="--grid")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers expects a number >= 1, got {args.workers}", key="--workers")
-    points = sweep.grid_points(args.config, args.grid, args.zip)
+    points = sweep.grid_points(args.config, args.grid, args.zip, args.set)
     name = config_name(args.config)
     out = Path(args.out) if args.out else Path("runs") / f"sweep-{name}"
     print(f"sweep of {name}: {len(points)} points -> {out}", file=sys.stderr)
@@ -148,7 +181,7 @@ def config_name(target: str) -> str:
 def cmd_reproduce(args) -> int:
     from cosim.papers import reproduce
 
-    out = Path(args.out) if args.out else Path("runs") / f"reproduce-{args.paper}"
+    out = out_folder(args.out or str(Path("runs") / f"reproduce-{args.paper}"))
     rows = reproduce.reproduce(args.paper, out, workers=args.workers, scheduler=args.scheduler)
     reproduce.print_table(rows)
     print(f"table: {out / 'table.md'}  {out / 'table.csv'}")
@@ -205,7 +238,7 @@ def cmd_compare(args) -> int:
     from cosim import experiment
 
     name = Path(args.config).stem
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{name}"
+    out = out_folder(args.out or str(Path("runs") / f"compare-{name}"))
     r = experiment.compare(args.config, args.plant, args.map, out, args.set,
                         plots=not args.no_plots, progress=Progress(name))
     w = max([len(f["figure"]) for f in r["figures"]] + [6])
@@ -231,12 +264,13 @@ def cmd_export_osp(args) -> int:
     from cosim import experiment
     from cosim.interop import osp
 
+    out = out_folder(args.out, "-o")
     cfg = experiment.load(args.config, args.set)
     try:
         mds = experiment.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
         for note in osp.check_osp(cfg, mds):
             _eprint(f"note: {note}")
-        print(osp.export_osp(cfg, mds, Path(args.out)))
+        print(osp.export_osp(cfg, mds, out))
     finally:
         experiment.release(cfg)
     return 0
@@ -245,9 +279,10 @@ def cmd_export_osp(args) -> int:
 def cmd_export_ssp(args) -> int:
     from cosim import experiment
 
+    out = out_file(args.out)
     cfg = experiment.load(args.config, args.set)
     try:
-        path = experiment.export_ssp(cfg, Path(args.out), on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+        path = experiment.export_ssp(cfg, out, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
     finally:
         experiment.release(cfg)
     print(f"{path}: {len(cfg.fmus)} components, {len(cfg.connections)} connections, "
@@ -258,6 +293,8 @@ def cmd_export_ssp(args) -> int:
 def cmd_validate(args) -> int:
     from fmpy.validation import validate_fmu
 
+    from cosim.engine.archive import fmu_problems
+
     worst = 0
     for arg in args.fmus:
         p = Path(arg)
@@ -265,8 +302,9 @@ def cmd_validate(args) -> int:
             _eprint(f"cosim validate: {arg}: no such file")
             worst = 2
             continue
-        try:
-            problems = validate_fmu(str(p))
+        try:  # fmpy checks the XML; the archive (caps, member paths, a binary here) is ours
+            problems, readable = fmu_problems(p)
+            problems += validate_fmu(str(p)) if readable else []
         except Exception as e:
             _eprint(f"cosim validate: {arg}: not an FMU ({e})")
             worst = 2
@@ -302,6 +340,8 @@ def parser() -> argparse.ArgumentParser:
                    help="empty an --out folder that holds files no run wrote (an earlier run's are replaced anyway)")
     p.add_argument("--strict", action="store_true",
                    help="notices (undriven inputs, steps longer than the run, ...) are errors (exit 2 before the run)")
+    p.add_argument("--no-limits", action="store_true",
+                   help="run even beyond 1e9 FMU steps or 10 GB of results (refused by default)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("sweep", help="run a grid of co-simulations on Dask, one table of all")
     p.add_argument("config", metavar="CONFIG|SCENARIO")
@@ -309,7 +349,10 @@ def parser() -> argparse.ArgumentParser:
                    help="an axis of the Cartesian product (a scenario variable or instance.variable)")
     p.add_argument("--zip", action="append", default=[], metavar="NAME=v1,v2,...",
                    help="axes that vary together (same number of values)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a fixed override of every point, as for run (not also an axis)")
+    p.add_argument("--workers", type=int,
+                   help="local worker processes (default and at most: one per core, one per point to run)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--out", help="output folder (default runs/sweep-NAME)")
     p.add_argument("--plots", action="store_true", help="draw each point's plots too")
@@ -367,6 +410,11 @@ def main(argv=None) -> int:
         return 1
     except CosimError as e:
         _eprint(f"cosim {args.command}: run failed: {e}")
+        return 1
+    except OSError as e:  # the machine refused: a full disk, a read-only or forbidden folder
+        what = e.strerror or str(e)
+        _eprint(f"cosim {args.command}: error: {what}" + (f": {e.filename}" if e.filename else "")
+                + " (an environment fault, not the config)")
         return 1
     except KeyboardInterrupt:
         _eprint(f"cosim {args.command}: interrupted")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import shutil
 import sys
@@ -29,11 +30,12 @@ import numpy as np
 
 from cosim.analysis import figures
 from cosim.analysis.spec import columns_needed, plot_references
+from cosim.engine import archive
 from cosim.engine import check as engine_check
 from cosim.engine import config
 from cosim.engine.config import Config
 from cosim.engine import supervise
-from cosim.engine.errors import ConfigError, RunEnded
+from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded
 from cosim.engine.fmi import read_fmu
 from cosim.engine.recorder import grid_rows, read_csv
 from cosim.engine.roles import resolve
@@ -107,8 +109,10 @@ def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
             spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir)
             if rebuilt and on_build:
                 on_build(spec.builtin, spec.path)
-        try:
+        try:  # the archive first (caps, member paths: nothing read), then its binary
+            archive.check(spec.path)
             mds[spec.name] = read_fmu(spec.path)
+            archive.check_fmu(spec.path, mds[spec.name])
         except ValueError as e:
             raise ConfigError(str(e), cfg.file, f"fmus[{i}].fmu") from None
     check(cfg, mds)
@@ -135,7 +139,8 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
     plant_path, theirs_md = cmp.their_plant(pm, ours_cfg, plant)
     mds = prepare(ours_cfg)
     cmp.check_entries(pm, mds[pm.instance], theirs_md, str(plant_path))
-    raw, notes = cmp.their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent)
+    raw, notes = cmp.their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent,
+                                  mds[pm.instance])
     theirs_cfg = from_dict(raw, pm.file, [], base=Path(pm.file).parent)
     theirs_cfg.scenario = ours_cfg.scenario
     a = run(ours_cfg, out / "ours", progress=progress, plots=plots)
@@ -194,6 +199,12 @@ def _build_info(path: Path):
         return None
 
 
+def _os_text(e: OSError) -> str:
+    """An OSError in one line: what, and the file it concerns."""
+    text = e.strerror or str(e)
+    return f"{text}: {e.filename}" if e.filename else text
+
+
 def _clean(obj):
     """JSON-safe: non-finite floats become strings ('inf'), as strict JSON has no inf."""
     if isinstance(obj, float) and not math.isfinite(obj):
@@ -237,10 +248,14 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
         folder.write(info)
         outcome = supervise.run_master(cfg, mds, folder.path / "results.csv",
                                        folder.path / CRASH_LOG, progress, timeout, isolate)
-        _ending(info, outcome, cfg, mds, folder)
-        if outcome.status in ("ok", "terminated"):
-            _figures_and_plots(info, cfg, folder, plots)
-        folder.write(info)
+        try:
+            _ending(info, outcome, cfg, mds, folder)
+            if outcome.status in ("ok", "terminated"):
+                _figures_and_plots(info, cfg, folder, plots)
+            folder.write(info)
+        except OSError as e:   # the disk refused what the run wrote after its end
+            folder.write_failure(info, e)
+            raise EnvironmentFault(info["error"]["message"]) from None
     if outcome.status == "failed":
         raise outcome.exception
     if outcome.status == "interrupted":
@@ -444,11 +459,39 @@ class RunFolder:
                 x.unlink()
 
     def write(self, info: dict) -> None:
-        """run.json, atomically (a reader never sees half of it), listing this run's files."""
+        """run.json, atomically (a reader never sees half of it), listing this run's files.
+        Raises OSError (nothing half-written left behind) where the disk refuses it."""
         info["files"] = list(dict.fromkeys(self.files))
         part = self.path / "run.json.part"
-        part.write_text(json.dumps(_clean(info), indent=1, default=str) + "\n")
-        part.replace(self.path / "run.json")
+        try:
+            part.write_text(json.dumps(_clean(info), indent=1, default=str) + "\n")
+            part.replace(self.path / "run.json")
+        except OSError as e:
+            part.unlink(missing_ok=True)
+            raise OSError(e.errno, e.strerror, e.filename or str(self.path / "run.json")) from None
+
+    def write_failure(self, info: dict, error: OSError) -> None:
+        """run.json saying ``failed`` because of ``error`` (a full disk, a folder made
+        read-only during the run): atomically if the disk allows it, else the essentials
+        written over the run.json the run began with (in place: a full disk has no room for a
+        new file, but the blocks of the old one are still ours)."""
+        info["status"] = "failed"
+        info["error"] = {"message": f"{_os_text(error)} (an environment fault, not the config)"}
+        try:
+            self.write(info)
+            return
+        except OSError:
+            pass
+        keep = ("status", "error", "config_file", "scenario", "stop_time_s", "files")
+        short = {k: info[k] for k in keep if k in info}
+        short["note"] = "the essentials only, written in place: the disk refused a whole run.json"
+        text = (json.dumps(_clean(short), indent=1, default=str) + "\n").encode()
+        target = self.path / "run.json"
+        with open(target, "r+b") as f:
+            if len(text) > os.fstat(f.fileno()).st_size:
+                text = (json.dumps({"status": "failed", "error": short["error"]}) + "\n").encode()
+            f.write(text)
+            f.truncate()
 
     def write_text(self, name: str, text: str) -> None:
         (self.path / name).write_text(text)

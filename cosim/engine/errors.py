@@ -63,3 +63,8 @@ class NonFinite(CosimError):
         self.instance, self.variable, self.time, self.value, self.what = instance, variable, time, value, what
         super().__init__(f"{instance}.{variable} ({what}) is {value!r} at t = {time:.9g} s; a config "
                          f"allows it with allow_nonfinite = [\"{instance}.{variable}\"]")
+
+
+class EnvironmentFault(CosimError):
+    """The machine refused what the run needed (a full disk, a read-only or forbidden
+    folder): not the config's fault, exit status 1, one line."""

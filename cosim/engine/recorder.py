@@ -19,6 +19,7 @@ from __future__ import annotations
 import collections
 import csv
 import io
+import os
 import threading
 from pathlib import Path
 
@@ -38,6 +39,7 @@ class CsvRecorder:
         self._file = open(self.path, "w", newline="", encoding="utf-8")
         self._file.write(header_line(self.columns))
         self._file.flush()
+        self._whole = os.fstat(self._file.fileno()).st_size   # bytes up to the last whole row
         # a deque: appended by the run, emptied by either flusher, without a lock per row
         # (append and popleft are atomic); the lock keeps the two flushers' writes apart
         self._lines: collections.deque[str] = collections.deque()
@@ -74,8 +76,9 @@ class CsvRecorder:
             try:
                 if n:
                     self._file.write("".join([pop() for _ in range(n)]))
-                    self.rows += n
                 self._file.flush()
+                self.rows += n
+                self._whole = os.fstat(self._file.fileno()).st_size   # ends with a whole row
             except OSError as e:   # an environment fault: name the file
                 self.error = OSError(e.errno, f"cannot write {self.path}: {e.strerror}")
                 raise self.error from None
@@ -93,6 +96,10 @@ class CsvRecorder:
                 except OSError:   # its buffer could not be written either: self.error says why
                     pass
         if self.error is not None:
+            try:   # keep the whole rows, not the half row a full disk leaves at the end
+                os.truncate(self.path, self._whole)
+            except OSError:
+                pass
             raise self.error
 
 

@@ -83,7 +83,7 @@ def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
     recorder = CsvRecorder(csv, columns, types)
     master = Master(cfg, mds, recorder, progress, note=note, tmp=job / "fmus")
     t0 = time.perf_counter()
-    status, error = "ok", None
+    status, error, timing = "ok", None, None
     try:
         timing = master.run()
     except FmuError as e:
@@ -100,7 +100,11 @@ def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
         if not isinstance(e, CosimError):
             error["traceback"] = traceback.format_exc()
     finally:
-        recorder.close()
+        try:
+            recorder.close()
+        except OSError as e:   # results.csv could not be written (a full disk): that is the ending
+            timing = timing or {"wall_s": time.perf_counter() - t0}
+            status, error = "failed", {"message": f"{e.strerror} (an environment fault, not the config)"}
     if master.terminated is not None:
         e = master.terminated
         status, error = "terminated", {"instance": e.instance, "time_s": e.time,

@@ -198,3 +198,61 @@ def test_keys_have_no_leading_dot():
     with pytest.raises(ConfigError) as e:
         from_dict(raw, "x.ssp", [], base=Path("."), builtin=["vsi_rl"])
     assert e.value.key == "fmus[0].start.R"
+
+
+def test_a_run_beyond_the_limits_is_refused_before_it_starts(tmp_path, capsys, no_fmu_load):
+    """stop_time = 1e12 (an endless run): refused with the estimate, nothing written;
+    --no-limits lets it through the check (not run here)."""
+    out = tmp_path / "o"
+    status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "stop_time=1e12", "--out", str(out))
+    line = one_line(err)
+    assert status == 2 and "--set stop_time=1e12: 1e+12 s would take 5e+16 FMU steps" in line, line
+    assert "GB of results; the limits are 1e+09 steps and 10 GB (give --no-limits" in line
+    assert not out.exists()
+    cfg = experiment.load("vsi-rl-fcs", ["stop_time=1e12"])
+    cfg.limits = False
+    experiment.prepare(cfg)          # no error: the check is off
+    # the estimate counts every recorded column: a run within the steps but beyond 10 GB
+    cfg = experiment.load("vsi-rl-fcs", ["stop_time=1e4"])   # 1e4 s: 4e8 + 1e8 steps
+    with pytest.raises(Exception, match=r"5e\+08 FMU steps and write up to 2\d\d GB"):
+        experiment.prepare(cfg)
+
+
+def test_the_endless_cases_end_quickly(tmp_path, built):
+    """As a user meets them, from process start: an endless run and 40 chained squares are
+    refused (exit 2) at once; the time they took is printed (a hang guard of 60 s here)."""
+    import subprocess
+    import sys
+    import time
+
+    squares = tmp_path / "squares.toml"
+    squares.write_text(MINI.format(top="[variables]\nv0 = 2\n" + SQUARES, name="plant", step="25e-6", fmu=""))
+    for args in (["vsi-rl-fcs", "--set", "stop_time=1e12"], [str(squares)]):
+        t0 = time.monotonic()
+        r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", *args, "--out", str(tmp_path / "o")],
+                           capture_output=True, text=True, timeout=60)
+        print(f"{args[-1]}: refused after {time.monotonic() - t0:.2f} s")
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "vsi-rl-fcs", "--out", "{file}"], ["--out: ", "is a file; expected a folder"]),
+    (["run", "vsi-rl-fcs", "--out", "{file}/sub"], ["--out: ", "is a file, not a folder"]),
+    (["export-ssp", "vsi-rl-fcs", "-o", "{folder}"], ["-o: ", "is a folder; expected the file to write"]),
+    (["export-ssp", "vsi-rl-fcs", "-o", "{file}/s.ssp"], ["-o: ", "is a file, not a folder"]),
+    (["export-osp", "vsi-rl-fcs", "-o", "{file}/osp"], ["-o: ", "is a file, not a folder"]),
+    (["build", "vsi_rl", "--out", "{file}/fmus"], ["--out: ", "is a file, not a folder"]),
+], ids=["run-out-file", "run-out-under-file", "ssp-folder", "ssp-under-file", "osp-under-file", "build-under-file"])
+def test_output_paths_that_cannot_be_written(tmp_path, capsys, no_fmu_load, args, words):
+    """Exit 2, one line, before anything is built, run or written (no NAME.part left)."""
+    file, folder = tmp_path / "afile", tmp_path / "adir"
+    file.write_text("mine\n")
+    folder.mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    status = main([a.format(file=file, folder=folder) for a in args])
+    line = one_line(capsys.readouterr().err)
+    assert status == 2, line
+    for w in words:
+        assert w in line, line
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before and file.read_text() == "mine\n"

@@ -123,6 +123,7 @@ from pathlib import Path
 
 from cosim.engine.check import check as engine_check
 from cosim.engine.config import Config
+from cosim.engine.errors import ConfigError
 from cosim.interop.ssp.archive import add, extract, member_names
 from cosim.interop.ssp.names import NS_OURS, SSD  # noqa: F401  (names other modules read)
 from cosim.interop.ssp.reader import Reader
@@ -138,12 +139,18 @@ def export(cfg: Config, mds: dict, out) -> Path:
     text = ssd_text(cfg, mds, sources)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if out.is_dir():
+        raise ConfigError(f"{out} is a folder; expected the archive to write", key="-o")
     part = out.with_name(out.name + ".part")
-    with zipfile.ZipFile(part, "w") as z:
-        add(z, SSD, text.encode(), zipfile.ZIP_DEFLATED)
-        for arc, path in files.items():
-            add(z, arc, Path(path).read_bytes(), zipfile.ZIP_STORED)  # an FMU is a zip already
-    part.replace(out)
+    try:
+        with zipfile.ZipFile(part, "w") as z:
+            add(z, SSD, text.encode(), zipfile.ZIP_DEFLATED)
+            for arc, path in files.items():
+                add(z, arc, Path(path).read_bytes(), zipfile.ZIP_STORED)  # an FMU is a zip already
+        part.replace(out)
+    except BaseException:  # a full disk, Ctrl-C: no half archive left behind
+        part.unlink(missing_ok=True)
+        raise
     return out
 
 

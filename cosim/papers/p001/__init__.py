@@ -18,12 +18,10 @@ def vo_cluster(run_dir: Path, f_c: float, cells: int = 3, f1: float = 50.0, peri
     import numpy as np
 
     from cosim.analysis import metrics as m
+    from cosim.engine.recorder import read_csv
 
-    with open(run_dir / "results.csv") as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(run_dir / "results.csv", delimiter=",", skiprows=1,
-                      usecols=(0, header.index("plant.v_o")))
-    t, v = data[:, 0], data[:, 1]
+    cols, data = read_csv(run_dir / "results.csv", ["plant.v_o"])  # its header read as CSV
+    t, v = data[:, 0], data[:, cols.index("plant.v_o")]
     w = m.steady_window(t, f1, periods)
     freqs, amp = m.spectrum(v[w], m.sample_interval(t))
     harmonic = np.isclose(freqs / f1, np.round(freqs / f1)) & (freqs > above_pu * f1 * (1 + 1e-9))

@@ -241,10 +241,12 @@ def test_no_temporary_folder_survives_a_crash(tmp_path, capsys, built):
 
 
 @needs_gcc
-def test_an_fmu_without_a_binary_for_this_platform_fails_the_run(tmp_path, capsys, built):
-    """Not an FMI error but a failure once the run started: run.json says failed and why,
-    and the earlier run's files in the folder are gone."""
+def test_an_fmu_without_a_binary_for_this_platform_is_refused_before_the_run(tmp_path, capsys, built):
+    """A config error at prepare (exit 2, one line naming the FMU, the platform looked for
+    and the platforms it has): nothing is written, the earlier run's files stay as they were."""
     import zipfile
+
+    import fmpy
 
     src = build_native_fmu("fmi2", tmp_path / "fmus")
     bare = tmp_path / "fmus" / "bare.fmu"
@@ -254,12 +256,16 @@ def test_an_fmu_without_a_binary_for_this_platform_fails_the_run(tmp_path, capsy
                 zout.writestr(item, zin.read(item))
     out = tmp_path / "out"
     assert run_cli(capsys, loop(tmp_path, src, 0.01, name="good"), "--out", out)[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     status, io = run_cli(capsys, loop(tmp_path, bare, 0.01, name="bare"), "--out", out)
-    info = json.loads((out / "run.json").read_text())
-    assert status == 1 and info["status"] == "failed"
-    assert "'plant'" in info["error"]["message"] and "cannot be loaded on this platform" in info["error"]["message"]
-    assert info["config_file"].endswith("bare.toml")
-    assert sorted(p.name for p in out.iterdir()) == sorted(info["files"])
+    assert status == 2
+    lines = [l for l in io.err.splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in io.err, io.err
+    assert lines[0].startswith("cosim run: error: ") and str(bare) in lines[0], lines[0]
+    assert f"no binary for this platform (looked for binaries/{fmpy.platform}/" in lines[0], lines[0]
+    assert "it has no binaries" in lines[0], lines[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert json.loads((out / "run.json").read_text())["config_file"].endswith("good.toml")
 
 
 def test_interrupt_ends_the_run_as_interrupted(tmp_path, built):

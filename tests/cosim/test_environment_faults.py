@@ -1,0 +1,66 @@
+"""Environment faults are not bad input: a full disk or a read-only folder ends with exit
+status 1 and one line naming the file, and a run that had started leaves a run.json saying
+``failed`` and the whole rows written before the disk filled (issue 16). The disks are small
+tmpfs mounts, so these tests need root (they are skipped elsewhere)."""
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+
+from cosim.cli import main
+from cosim.engine.recorder import read_csv
+
+
+def _mount(path, options):
+    path.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
+    if r.returncode:
+        pytest.skip(f"needs a tmpfs mount (root): {r.stderr.decode().strip()}")
+    return path
+
+
+@pytest.fixture
+def disk(tmp_path):
+    """1 MB of disk: a 0.2 s vsi-rl-fcs run writes about 1.4 MB of results.csv."""
+    d = _mount(tmp_path / "disk", "size=1m")
+    yield d
+    subprocess.run(["umount", str(d)])
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    d = _mount(tmp_path / "ro", "ro,size=1m")
+    yield d
+    subprocess.run(["umount", str(d)])
+
+
+def lines(err):
+    out = [x for x in err.splitlines() if x.strip() and not x.startswith("note: ")]
+    assert "Traceback" not in err
+    return out
+
+
+def test_a_full_disk_fails_the_run_and_says_so(disk, capsys, built):
+    out = disk / "run"
+    status = main(["run", "vsi-rl-fcs", "--out", str(out)])
+    err = lines(capsys.readouterr().err)
+    assert status == 1 and len(err) == 1, err
+    assert "No space left on device" in err[0] and "results.csv" in err[0] and "environment fault" in err[0]
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and "No space left on device" in info["error"]["message"]
+    assert not (out / "run.json.part").exists()
+    cols, data = read_csv(out / "results.csv")     # whole rows only: the half row is cut
+    assert data.shape[0] > 1000 and data.shape[1] == len(cols)
+    assert data[-1, 0] < 0.2
+
+
+def test_a_read_only_folder_is_one_line(read_only, capsys, built):
+    status = main(["run", "vsi-rl-fcs", "--set", "stop_time=0.01", "--out", str(read_only / "run")])
+    err = lines(capsys.readouterr().err)
+    assert status == 1 and len(err) == 1, err
+    assert "Read-only file system" in err[0] and str(read_only / "run") in err[0]
+    status = main(["export-ssp", "vsi-rl-fcs", "-o", str(read_only / "s.ssp")])
+    err = lines(capsys.readouterr().err)
+    assert status == 1 and len(err) == 1 and "Read-only file system" in err[0], err
