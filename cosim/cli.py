@@ -214,8 +214,11 @@ def _resolve_fmu(arg: str) -> Path:
 def cmd_inspect(args) -> int:
     from fmpy import read_model_description
 
+    from cosim.engine import archive
+
     path = _resolve_fmu(args.fmu)
     try:
+        archive.check(path)   # caps and member paths before fmpy reads it
         md = read_model_description(path, validate=False)
     except Exception as e:
         raise ConfigError(f"{path}: not a readable FMU: {e}") from None

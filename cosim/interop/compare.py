@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.engine import config, convert
+from cosim.engine import archive, config, convert
 from cosim.engine.errors import ConfigError
 from cosim.engine.fmi import read_fmu
 
@@ -340,8 +340,10 @@ def their_plant(pm: PlantMap, ours_cfg, plant: str):
     plant_path = Path(plant)
     if not plant_path.is_file():
         raise ConfigError(f"FMU not found: {plant}", key="--plant")
-    try:
+    try:  # the archive first (caps, member paths), as for every FMU a run loads
+        archive.check(plant_path)
         theirs_md = read_fmu(plant_path)
+        archive.check_fmu(plant_path, theirs_md)
     except ValueError as e:
         raise ConfigError(str(e), key="--plant") from None
     return plant_path, theirs_md

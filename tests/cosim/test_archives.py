@@ -112,14 +112,23 @@ def run_refused(capsys, cfg, out: Path) -> str:
 
 # --- the caps -------------------------------------------------------------------------------
 
-def test_a_zip_bomb_fmu_is_refused_before_extraction_within_2_s_of_process_start(tmp_path, built):
+def test_a_zip_bomb_fmu_is_refused_before_extraction_at_start_up_cost(tmp_path, built):
     fmu = raw_zip(tmp_path / "bomb.fmu", members_of(built["vsi_rl"]) + [bomb_entry()])
     assert fmu.stat().st_size < 5 * MIB
     cfg, out = config_for(tmp_path, fmu), tmp_path / "out"
-    t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(cfg), "--out", str(out)],
-                          check=False, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert time.monotonic() - t0 < 2.0
+
+    def refused(config):
+        t0 = time.monotonic()
+        proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(config), "--out", str(out)],
+                              check=False, cwd=ROOT, capture_output=True, text=True, timeout=60)
+        return proc, time.monotonic() - t0
+
+    # against the same command refused for a missing FMU (start-up and config only), measured
+    # beside it: no absolute time, as the machines differ; extracting 2 GB would take seconds
+    _, t_missing = refused(config_for(tmp_path, tmp_path / "missing.fmu", name="missing"))
+    proc, t_bomb = refused(cfg)
+    print(f"bomb refused after {t_bomb:.2f} s from process start; a missing FMU after {t_missing:.2f} s")
+    assert t_bomb < 3 * t_missing
     assert proc.returncode == 2, proc.stderr
     line = one_line(proc.stderr)
     assert str(fmu) in line and "fmus[0].fmu" in line and "more than the limit of 2147483648" in line, line
@@ -292,3 +301,18 @@ def test_plot_on_a_run_json_that_is_not_json(tmp_path, capsys, text):
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"cosim plot: error: {d / 'run.json'}: ") and "run.json cosim run writes" in line, line
     assert sorted(p.name for p in d.iterdir()) == ["results.csv", "run.json"]
+
+
+def test_inspect_and_compare_check_the_archive_first(tmp_path, capsys, built, opened):
+    """The two other commands that open an FMU given by path: exit 2, one line, no member read."""
+    fmu = raw_zip(tmp_path / "bomb.fmu", members_of(built["vsi_rl"]) + [bomb_entry()])
+    opened.clear()
+    assert main(["inspect", str(fmu)]) == 2
+    assert "uncompressed" in one_line(capsys.readouterr().err)
+    mapfile = tmp_path / "map.toml"
+    mapfile.write_text('instance = "plant"\n[variables]\nR = "R"\n')
+    out = tmp_path / "cmp"
+    assert main(["compare", "vsi-rl-fcs", "--plant", str(fmu), "--map", str(mapfile), "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "--plant" in line and "uncompressed" in line, line
+    assert opened == [] and not out.exists()
