@@ -61,6 +61,22 @@ class NativeBuildError(RuntimeError):
     """gcc failed, or the FMI headers are missing; the message carries gcc's output."""
 
 
+# the map file of `cosim compare` from our vsi_rl plant onto this fixture's names
+MAP = """
+instance = "plant"
+[variables]
+Sa = "inverter.S[1]"
+Sb = "inverter.S[2]"
+Sc = "inverter.S[3]"
+ia = "load.i[1]"
+ib = "load.i[2]"
+ic = "load.i[3]"
+Vdc = "dc.V"
+R = "load.R"
+L = "load.L"
+"""
+
+
 def fmi_include_dir() -> Path | None:
     """The folder of fmpy's FMI headers (``fmi2Functions.h``, ``fmi3Functions.h``), or None."""
     try:

@@ -14,6 +14,11 @@ from pathlib import Path
 
 import pytest
 
+_TESTS = str(Path(__file__).resolve().parents[1])  # tests/, for dask_cluster
+if _TESTS not in sys.path:
+    sys.path.insert(0, _TESTS)
+from dask_cluster import separate_cluster  # noqa: E402
+
 from cosim import experiment, sweep
 from cosim.engine.errors import ConfigError
 
@@ -109,40 +114,15 @@ def test_changed_config_invalidates_a_complete_point(tmp_path):
     assert sweep.point_key(sweep.grid_points(str(cfg), [SHORT])[0]) != key1
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_sweep_on_an_existing_cluster(tmp_path):
     """`--scheduler tcp://...`: a scheduler and a worker started apart (the worker in its
     own folder with its own FMU folder): the worker builds its FMUs itself, the results
     come back to the client, which writes them under --out."""
-    dask = Path(sys.executable).with_name("dask")
-    if not dask.exists():
-        pytest.skip("the dask command is not beside this Python")
-    port = _free_port()
     worker_home = tmp_path / "worker"
-    worker_home.mkdir()
-    env = dict(os.environ, PYTHONPATH=str(ROOT), FCSMPC_FMU_DIR=str(worker_home / "fmus"))
-    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], cwd=worker_home, env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        procs.append(subprocess.Popen([str(dask), "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1",
-                                       "--no-dashboard", "--local-directory", str(worker_home / "tmp")],
-                                      cwd=worker_home, env=env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from dask.distributed import Client
-
-        with Client(f"tcp://127.0.0.1:{port}", timeout=60) as c:
-            c.wait_for_workers(1, timeout=60)
+    with separate_cluster(worker_home, worker_home / "fmus") as address:
         out = tmp_path / "client-out"
         rows = sweep.run_points(sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4", SHORT]), out,
-                                scheduler=f"tcp://127.0.0.1:{port}", progress=False)
+                                scheduler=address, progress=False)
         assert [r["status"] for r in rows] == ["ok", "ok"]
         from fmus.builder import BUILTIN
 
@@ -151,11 +131,6 @@ def test_sweep_on_an_existing_cluster(tmp_path):
         for p in ("p0000", "p0001"):
             assert (out / "points" / p / "results.csv").stat().st_size > 0
         assert not list(worker_home.glob("**/results.csv"))  # nothing left on the worker
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
 
 
 TINY = "stop_time=0.01"  # no figure over the window, but a whole run: enough for these

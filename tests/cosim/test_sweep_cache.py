@@ -13,12 +13,16 @@ import json
 import os
 import re
 import shutil
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
 
 import pytest
+
+_TESTS = str(Path(__file__).resolve().parents[1])  # tests/, for dask_cluster
+if _TESTS not in sys.path:
+    sys.path.insert(0, _TESTS)
+from dask_cluster import separate_cluster  # noqa: E402
 
 from cosim import experiment, sweep
 
@@ -148,42 +152,16 @@ def test_an_edited_figure_in_done_json_is_recomputed(tree, monkeypatch, capsys):
     assert float(table(tree / "out" / "sweep.csv")[0]["es_rms_A"]) == true_value
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_relative_fmu_path_on_a_separately_started_scheduler(base, tmp_path, fmu_dir):
     """A scheduler and one worker started apart, the worker in its own folder: the FMU given
     relative to the config reaches it (its bytes travel with the points), and the table is
     the local cluster's."""
-    dask = Path(sys.executable).with_name("dask")
-    if not dask.exists():
-        pytest.skip("the dask command is not beside this Python")
     root = base[0]
-    port = _free_port()
-    worker_home = tmp_path / "worker"
-    worker_home.mkdir()
     # the built-in controller comes from the session's FMU folder (already built)
-    env = dict(os.environ, PYTHONPATH=str(ROOT), FCSMPC_FMU_DIR=str(fmu_dir))
-    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], cwd=worker_home, env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        procs.append(subprocess.Popen([str(dask), "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1",
-                                       "--no-dashboard", "--local-directory", str(worker_home / "tmp")],
-                                      cwd=worker_home, env=env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from dask.distributed import Client
-
-        with Client(f"tcp://127.0.0.1:{port}", timeout=60) as c:
-            c.wait_for_workers(1, timeout=60)
+    with separate_cluster(tmp_path / "worker", fmu_dir) as address:
         out = tmp_path / "remote-out"
         rows = sweep.run_points(sweep.grid_points(str(root / CONFIG), AXES), out,
-                                scheduler=f"tcp://127.0.0.1:{port}", progress=False)
+                                scheduler=address, progress=False)
         assert [r["status"] for r in rows] == ["ok", "ok"], [r["error"] for r in rows]
         assert table(out / "sweep.csv") == table(root / "out" / "sweep.csv")
         info = json.loads((out / "points" / "p0000" / "run.json").read_text())
@@ -191,11 +169,6 @@ def test_relative_fmu_path_on_a_separately_started_scheduler(base, tmp_path, fmu
         used = Path(info["fmus"]["plant"]["path"])
         assert used.name == "plant.fmu" and used != (root / "vendor" / "plant.fmu").resolve()
         assert info["config_file"] == str((root / CONFIG).resolve())
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
 
 
 def test_a_changed_built_in_fmu_build_changes_the_key(monkeypatch):

@@ -19,7 +19,7 @@ from cosim.interop import compare
 _TESTS = str(Path(__file__).resolve().parents[2])  # tests/, for native_fmu
 if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
-from native_fmu import build_native_fmu, have_compiler  # noqa: E402
+from native_fmu import MAP, build_native_fmu, have_compiler  # noqa: E402
 
 ODD = ["p.x,y", 'p.say "hi"', "p.a\nb", "p.c\rd", "p.'q,r'"]
 
@@ -79,19 +79,6 @@ def _renamed(fmu: Path, out: Path, renames: dict[str, str]) -> Path:
     return out
 
 
-MAP = """
-instance = "plant"
-[variables]
-Sa = "inverter.S[1]"
-Sb = "inverter.S[2]"
-Sc = "inverter.S[3]"
-ia = "load.i[1]"
-ib = "load.i[2]"
-ic = "load.i[3]"
-Vdc = "dc.V"
-R = "load.R"
-L = "load.L"
-"""
 
 
 @pytest.mark.skipif(not have_compiler(), reason="needs gcc and fmpy's FMI headers")

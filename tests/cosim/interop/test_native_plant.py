@@ -20,23 +20,10 @@ from cosim.engine.errors import ConfigError, FmuError
 from cosim.engine.recorder import read_csv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from native_fmu import build_native_fmu, have_compiler  # noqa: E402
+from native_fmu import MAP, build_native_fmu, have_compiler  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not have_compiler(), reason="needs gcc and fmpy's FMI headers")
 
-MAP = """
-instance = "plant"
-[variables]
-Sa = "inverter.S[1]"
-Sb = "inverter.S[2]"
-Sc = "inverter.S[3]"
-ia = "load.i[1]"
-ib = "load.i[2]"
-ic = "load.i[3]"
-Vdc = "dc.V"
-R = "load.R"
-L = "load.L"
-"""
 
 
 @pytest.fixture(scope="module")
