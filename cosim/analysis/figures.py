@@ -64,6 +64,8 @@ under ``metric_errors`` (the drift rule of :mod:`cosim.analysis.metrics`). Keys 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cosim.analysis import metrics as m
@@ -84,6 +86,7 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
     if bad:
         raise ConfigError(f"unknown key; expected {', '.join(sorted(KNOWN))}", file,
                           f"metrics.{sorted(bad)[0]}")
+    _check_top_level(spec, file)
     out = []
     for key in SIGNALS:
         if key in spec:
@@ -160,6 +163,32 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
     if spec and ("f1" not in spec or "periods" not in spec):
         raise ConfigError("expected f1 (Hz) and periods (whole fundamental periods)", file, "metrics")
     return refs
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_top_level(spec: dict, file: str) -> None:
+    """The top-level numbers of ``[metrics]`` and the types of its tables: a bad one is a
+    config error before the run, not a run whose every figure is None."""
+    if "f1" in spec and not (_number(spec["f1"]) and spec["f1"] > 0):
+        raise ConfigError(f"expected the fundamental frequency in Hz, a finite number > 0, got "
+                          f"{spec['f1']!r:.60}", file, "metrics.f1")
+    for key, least, what in (("periods", 1, "the steady window in whole fundamental periods"),
+                             ("max_harmonic", 2, "the highest harmonic order a THD counts")):
+        v = spec.get(key)
+        if key in spec and not (isinstance(v, int) and not isinstance(v, bool) and v >= least):
+            raise ConfigError(f"expected {what}, a whole number >= {least}, got {v!r:.60}", file,
+                              f"metrics.{key}")
+    if "switching_base_hz" in spec and not (_number(spec["switching_base_hz"])
+                                            and spec["switching_base_hz"] > 0):
+        raise ConfigError(f"expected a frequency in Hz, a finite number > 0, got "
+                          f"{spec['switching_base_hz']!r:.60}", file, "metrics.switching_base_hz")
+    for key in ("fundamentals", "thd_of", "rms", "peak", "peak_run", "rmse", "rmse_run", "fsw"):
+        if key in spec and not isinstance(spec[key], dict):
+            raise ConfigError(f"expected a [metrics.{key}] table, got {spec[key]!r:.60}", file,
+                              f"metrics.{key}")
 
 
 def compute(spec: dict, columns: list[str], data: np.ndarray, whole=None) -> dict:

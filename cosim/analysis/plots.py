@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cosim.analysis import metrics as m  # noqa: E402
-from cosim.analysis.spec import phases  # noqa: E402
+from cosim.analysis.spec import DEFAULT_WINDOW_S, phases  # noqa: E402
 
 
 def save(fig, path: Path, dpi: int = 110) -> Path:
@@ -48,33 +48,78 @@ def _siblings(name: str, columns: list[str]) -> list[str]:
 
 
 def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str = "",
-         plots: dict | None = None, all_rows: np.ndarray | None = None, whole=None) -> list[Path]:
+         plots: dict | None = None, all_rows: np.ndarray | None = None, whole=None,
+         skipped: list[str] | None = None) -> list[Path]:
     """Draw the plots of one run; ``data`` on the uniform record grid, ``all_rows`` with
     the edge rows too (default: ``data``); these may be the record's last rows only when
     ``whole = (columns, data)`` holds every row of the panels' signals. Returns the files
-    written."""
+    written.
+
+    With a list ``skipped``, a plot the config asks for that cannot be drawn (a run
+    shorter than the figures' window, its signals not recorded) is left out and the reason
+    appended (``"currents.png: need 5 whole periods ..."``), the others still drawn;
+    without it, a :class:`~cosim.analysis.metrics.MetricError` of one plot ends them all."""
     out = Path(out)
     paths = []
     plots = plots or {}
+    rows = data if all_rows is None else all_rows
+
+    def attempt(names, fn, *args):
+        try:
+            drawn = fn(*args)
+        except m.MetricError as e:
+            if skipped is None:
+                raise
+            skipped.append(f"{names}: {e}")
+            return
+        if isinstance(drawn, str):   # why nothing was drawn
+            if skipped is not None:
+                skipped.append(f"{names}: {drawn}")
+            return
+        paths.extend(drawn)
+
     if plots.get("gates"):
-        paths += _gates(out, plots, columns, data if all_rows is None else all_rows, title)
+        attempt("gates.png", _gates, out, plots, columns, rows, title)
     if plots.get("panels"):
-        pc, pd = whole if whole is not None else (columns, data if all_rows is None else all_rows)
-        paths += _panels(out, plots, pc, pd, title)
-    if plots.get("spectra") and spec and data.shape[0] >= 4:
-        paths += _spectra(out, spec, plots["spectra"], columns, data, title)
-    if not spec or "current" not in spec or data.shape[0] < 4:
-        return paths
-    return paths + _waveforms(out, spec, columns, data, title)
+        pc, pd = whole if whole is not None else (columns, rows)
+        attempt("timeseries.png", _panels, out, plots, pc, pd, title)
+    if plots.get("spectra") and spec:
+        attempt("spectra.png", _spectra, out, spec, plots["spectra"], columns, data, title)
+    if spec and "current" in spec:
+        attempt("currents.png, spectrum.png", _waveforms, out, spec, columns, data, title)
+    return paths
+
+
+def not_drawn(skipped: list[str]) -> str:
+    """The reasons of :func:`draw`'s ``skipped`` on one line, plots with the same reason
+    together: ``"currents.png, spectrum.png, spectra.png: need 5 whole periods ..."``."""
+    by_reason: dict[str, list[str]] = {}
+    for entry in skipped:
+        names, reason = entry.split(": ", 1)
+        by_reason.setdefault(reason, []).append(names)
+    return "; ".join(f"{', '.join(names)}: {reason}" for reason, names in by_reason.items())
+
+
+def _rows(data, least):
+    """Why a plot cannot be drawn from ``data`` with fewer than ``least`` rows (else None)."""
+    if data.shape[0] < least:
+        return f"the record holds {data.shape[0]} row(s); the plot needs {least}"
+    return None
+
+
+def _unrecorded(names):
+    return f"none of {', '.join(map(str, names))} is in the record"
 
 
 def _gates(out, plots, columns, data, title):
     col = {c: i for i, c in enumerate(columns)}
     names = [g for g in plots["gates"] if g in col]
-    if not names or data.shape[0] < 2:
-        return []
+    if not names:
+        return _unrecorded(plots["gates"])
+    if _rows(data, 2):
+        return _rows(data, 2)
     t = data[:, 0]
-    window = float(plots.get("window", 4e-4))
+    window = float(plots.get("window", DEFAULT_WINDOW_S))
     shown = t >= t[-1] - window
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.1 * len(names) + 1.2), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
@@ -92,8 +137,10 @@ def _panels(out, plots, columns, data, title):
     col = {c: i for i, c in enumerate(columns)}
     panels = [[n for n in panel if n in col] for panel in plots["panels"]]
     panels = [p for p in panels if p]
-    if not panels or data.shape[0] < 2:
-        return []
+    if not panels:
+        return _unrecorded([n for panel in plots["panels"] for n in panel])
+    if _rows(data, 2):
+        return _rows(data, 2)
     t = data[:, 0]
     t0, t1 = plots.get("span", [t[0], t[-1]])
     shown = (t >= t0) & (t <= t1)
@@ -112,7 +159,11 @@ def _panels(out, plots, columns, data, title):
 def _spectra(out, spec, names, columns, data, title):
     """One amplitude spectrum per signal (in % of its fundamental), over the steady window."""
     col = {c: i for i, c in enumerate(columns)}
+    if not [n for n in names if n in col]:
+        return _unrecorded(names)
     names = [n for n in names if n in col]
+    if _rows(data, 4):
+        return _rows(data, 4)
     t = data[:, 0]
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
@@ -132,6 +183,10 @@ def _spectra(out, spec, names, columns, data, title):
 
 def _waveforms(out, spec, columns, data, title):
     col = {c: i for i, c in enumerate(columns)}
+    if spec["current"] not in col:
+        return f"{spec['current']} is not in the record"
+    if _rows(data, 4):
+        return _rows(data, 4)
     t = data[:, 0]
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
@@ -231,12 +286,19 @@ def _spectrum(out, spec, name, x, dt):
     return save(fig, out / "spectrum.png")
 
 
-def redraw(run_dir: Path) -> list[Path]:
-    """Draw a finished run's plots again from its ``run.json`` and ``results.csv``."""
+def redraw(run_dir: Path, skipped: list[str] | None = None) -> list[Path]:
+    """Draw a finished run's plots again from its ``run.json`` and ``results.csv``, as
+    ``cosim run`` drew them: on the record grid, a plot that cannot be drawn left out with
+    its reason appended to ``skipped``. A ConfigError naming the file (and key) when the
+    folder's files are not what ``cosim run`` writes, when its config asks for no plot, and
+    when no plot it asks for can be drawn (the reasons, as ``cosim run`` prints them); then
+    nothing is written."""
     import json
 
+    from cosim.analysis import figures
+    from cosim.analysis.spec import check_plots
     from cosim.engine.errors import ConfigError
-    from cosim.engine.recorder import grid_rows, read_csv
+    from cosim.engine.recorder import grid_rows
 
     run_dir = Path(run_dir)
     path = run_dir / "run.json"
@@ -248,9 +310,77 @@ def redraw(run_dir: Path) -> list[Path]:
     if not isinstance(info, dict):
         raise ConfigError(f"expected a JSON object (the run.json cosim run writes), got {type(info).__name__}",
                           str(path))
-    columns, data = read_csv(run_dir / "results.csv")
-    cfg = info.get("config", {})
-    grid = grid_rows(data, info["record_step_s"]) if cfg.get("record", {}).get("edges") else data
-    title = info.get("scenario") or Path(info.get("config_file", "run")).stem
-    return draw(run_dir, cfg.get("metrics", {}), columns, grid, title=title,
-                plots=cfg.get("plots", {}), all_rows=data)
+    cfg = info.get("config")
+    if not isinstance(cfg, dict):
+        raise ConfigError("expected the run's config (the run.json cosim run writes), got "
+                          f"{cfg!r:.60}", str(path), "config")
+    spec, plots = cfg.get("metrics", {}), cfg.get("plots", {})
+    try:  # a hand-edited run.json: the same checks as the config had before its run
+        if not isinstance(spec, dict):
+            raise ConfigError(f"expected a [metrics] table, got {spec!r:.60}", str(path), "metrics")
+        figures.references(spec, str(path))
+        check_plots(plots, str(path))
+    except ConfigError as e:
+        raise ConfigError(str(e)[len(f"{e.file}: {e.key}: "):], str(path), f"config.{e.key}") from None
+    if not (plots.get("gates") or plots.get("panels") or (spec and (plots.get("spectra") or "current" in spec))):
+        raise ConfigError("no plot to draw: the run's config has no [plots] gates, panels or spectra "
+                          "and no [metrics] current", str(path), "config")
+    step = info.get("record_step_s")
+    if not (isinstance(step, (int, float)) and not isinstance(step, bool) and step > 0):
+        raise ConfigError(f"expected the record step in s, a number > 0, got {step!r:.60}", str(path),
+                          "record_step_s")
+    columns, data = _read_results(run_dir / "results.csv")
+    grid = grid_rows(data, step)  # what cosim run drew from: no edge rows, no off-grid last row
+    title = info.get("scenario") or Path(str(info.get("config_file", "run"))).stem
+    reasons: list[str] = []
+    paths = draw(run_dir, spec, columns, grid, title=title, plots=plots, all_rows=data, skipped=reasons)
+    if not paths:
+        raise ConfigError(f"not drawn: {not_drawn(reasons)}", str(run_dir), "plots")
+    if skipped is not None:
+        skipped += reasons
+    return paths
+
+
+def _read_results(path: Path):
+    """A run's results.csv as (columns, rows): a ConfigError naming the file (and the line)
+    when it is not one cosim run writes: no ``time`` column first, no rows, a value that is
+    not a number."""
+    import csv
+
+    from cosim.engine.errors import ConfigError
+    from cosim.engine.recorder import read_csv
+
+    where = str(path)
+    if path.stat().st_size == 0:
+        raise ConfigError("empty (no header, no rows): nothing to plot", where)
+    try:
+        columns, data = read_csv(path)
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"not UTF-8 text ({e.reason} at byte {e.start})", where) from None
+    except (ValueError, IndexError) as e:
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        with open(path, newline="", encoding="utf-8") as f:  # which line, in words
+            reader = csv.reader(f)
+            header = next(reader, [])
+            for row in reader:
+                bad = next((v for v in row if not _is_float(v)), None)
+                if bad is not None:
+                    why = f"line {reader.line_num}: {bad!r:.40} is not a number"
+                    break
+                if len(row) != len(header):
+                    why = f"line {reader.line_num}: {len(row)} values under a header of {len(header)} names"
+                    break
+        raise ConfigError(f"{why}; expected rows of numbers, as many as the header's names", where) from None
+    if not columns or columns[0] != "time":
+        raise ConfigError(f"expected the header cosim run writes (time first), got {columns[:3]!r:.60}", where)
+    if data.shape[0] == 0:
+        raise ConfigError("no rows (the run recorded nothing): nothing to plot", where)
+    return columns, data
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True

@@ -1,5 +1,6 @@
 """The [metrics] sub-tables for drives: step response, operating mode, window means."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -45,6 +46,22 @@ def test_bad_sub_tables_are_config_errors():
         figures.references({"f1": 50, "periods": 1, "mode": {"sig": "c.mode"}}, "f.toml")
     refs = figures.references(SPEC, "f.toml")
     assert ("metrics.means.fsw_meas_hz", "c", "fsw") in refs
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("f1", "x", "a finite number > 0, got 'x'"), ("f1", 0, "a finite number > 0, got 0"),
+    ("f1", float("nan"), "got nan"), ("f1", True, "got True"),
+    ("periods", -1, "a whole number >= 1, got -1"), ("periods", float("nan"), "got nan"),
+    ("periods", 2.5, "a whole number >= 1, got 2.5"), ("periods", 0, "got 0"),
+    ("max_harmonic", 1, "a whole number >= 2"), ("switching_base_hz", -50.0, "> 0"),
+    ("rmse", 5, "a [metrics.rmse] table"),
+])
+def test_bad_top_level_keys_are_config_errors(key, value, words):
+    """Before the run: not a run whose every figure is None."""
+    with pytest.raises(ConfigError, match=re.escape(f"f.toml: metrics.{key}: ")) as e:
+        figures.references({"f1": 50.0, "periods": 5, key: value}, "f.toml")
+    assert words in str(e.value)
+    figures.references({"f1": 50, "periods": 5, "max_harmonic": 2}, "f.toml")  # an integer f1 is fine
 
 
 def test_fundamentals_thd_of_asfs_and_response():

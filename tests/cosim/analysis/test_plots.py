@@ -37,3 +37,24 @@ def test_spectrum_of_a_drifting_fundamental_is_drawn(tmp_path):
     assert (tmp_path / "spectrum.png").stat().st_size > 10_000
     assert plots._figure_text(plots.m.thd_full, "full band", data[:3200, 1], dt, 56.25) \
         == "full band refused (the fundamental drifts)"
+
+
+def test_draw_leaves_out_what_it_cannot_draw_and_says_why(tmp_path):
+    """A record shorter than the figures' window: the gate plot is drawn, the waveform
+    plots are left out with the window's reason; a gate not in the record says so."""
+    import numpy as np
+
+    from cosim.analysis import plots
+
+    t = np.arange(201) * 1e-4                          # 20 ms: less than 5 periods of 50 Hz
+    data = np.column_stack([t, np.sin(2 * np.pi * 50 * t), (t * 1e4).astype(int) % 2])
+    spec = {"f1": 50.0, "periods": 5, "current": "p.ia"}
+    skipped = []
+    paths = plots.draw(tmp_path, spec, ["time", "p.ia", "c.Sa"], data,
+                       plots={"gates": ["c.Sa"], "spectra": ["p.ia"], "panels": [["p.x"]]}, skipped=skipped)
+    assert [p.name for p in paths] == ["gates.png"]
+    reason = "need 5 whole periods of 50 Hz (0.1 s) of record, got 0.02 s"
+    assert skipped == ["timeseries.png: none of p.x is in the record", f"spectra.png: {reason}",
+                       f"currents.png, spectrum.png: {reason}"]
+    assert plots.not_drawn(skipped) == (f"timeseries.png: none of p.x is in the record; "
+                                        f"spectra.png, currents.png, spectrum.png: {reason}")
