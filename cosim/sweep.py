@@ -99,8 +99,10 @@ def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None,
     """The Cartesian product of the ``grid`` axes and the ``zips`` axes (varying together),
     each point with the fixed overrides ``sets`` (``--set NAME=VALUE``) first.
 
-    Every point is validated (``experiment.load``) before anything runs: a bad name or value
-    is a ConfigError naming the point. A name both swept and ``--set`` is a ConfigError.
+    Every point is validated (:func:`check_points`: loaded and checked against the model
+    descriptions) before anything runs or is written: a bad name, value or run size is a
+    ConfigError naming the point and its overrides. A name both swept and ``--set`` is a
+    ConfigError.
     """
     axes = [_axis(g, "--grid") for g in grid]
     zipped = [_axis(z, "--zip") for z in (zips or [])]
@@ -122,14 +124,56 @@ def grid_points(cfg_name: str, grid: list[str], zips: list[str] | None = None,
     for combo in itertools.product(*[v for _, v in axes], zip_rows):
         values = list(combo[:-1]) + list(combo[-1])
         swept = [f"{k}={v}" for k, v in zip(names, values)]
-        p = Point(len(points), cfg_name, fixed + swept,
-                  dict(zip(names, (config.parse_value(v) for v in values))))
-        try:
-            experiment.load(cfg_name, p.sets)
-        except ConfigError as e:
-            raise ConfigError(f"point {p.id} ({' '.join(p.sets)}): {e}") from None
-        points.append(p)
+        points.append(Point(len(points), cfg_name, fixed + swept,
+                            dict(zip(names, (config.parse_value(v) for v in values)))))
+    check_points(points)
     return points
+
+
+def _model_descriptions(cfg, cache: dict) -> dict:
+    """Instance name -> model description of every FMU of ``cfg``, as
+    :func:`cosim.experiment.prepare` reads them (built-in FMUs built if missing or stale,
+    each archive checked), but each built-in FMU and each FMU file once per ``cache``."""
+    from cosim.engine import archive
+    from cosim.engine.fmi import read_fmu
+    from fmus.builder import ensure_built
+
+    mds = {}
+    for i, spec in enumerate(cfg.fmus):
+        if spec.builtin:
+            if ("builtin", spec.builtin) not in cache:
+                cache[("builtin", spec.builtin)] = ensure_built(spec.builtin)[0]
+            spec.path = cache[("builtin", spec.builtin)]
+        path = Path(spec.path).resolve()
+        if path not in cache:
+            try:  # the archive first (caps, member paths: nothing read), then its binary
+                archive.check(path)
+                md = read_fmu(path)
+                archive.check_fmu(path, md)
+            except ValueError as e:
+                raise ConfigError(str(e), cfg.file, f"fmus[{i}].fmu") from None
+            cache[path] = md
+        mds[spec.name] = cache[path]
+    return mds
+
+
+def check_points(points: list[Point], cache: dict | None = None) -> dict:
+    """Every point's config loaded and checked against the model descriptions (names,
+    types, causalities, plots and figures, the run-size limits: :func:`cosim.experiment.check`),
+    each FMU read once; a ConfigError naming the point and its overrides at the first bad
+    one. Returns point id -> (Config, model descriptions). Nothing is written (but the FMU
+    folder, where a built-in FMU is missing or stale)."""
+    cache = {} if cache is None else cache
+    out = {}
+    for p in points:
+        try:
+            cfg = experiment.load(p.config, p.sets)
+            mds = _model_descriptions(cfg, cache)
+            experiment.check(cfg, mds)
+        except ConfigError as e:
+            raise ConfigError(f"point {p.id} ({' '.join(p.sets) or 'no overrides'}): {e}") from None
+        out[p.id] = (cfg, mds)
+    return out
 
 
 def _sha256_file(path: Path) -> str:
@@ -166,7 +210,7 @@ class _Inputs:
                 "fmus": self.fmus}
 
 
-def _inputs(point: Point, hashes: dict | None = None) -> _Inputs:
+def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
     from fmus.builder import build_hash
 
     hashes = {} if hashes is None else hashes
@@ -174,7 +218,7 @@ def _inputs(point: Point, hashes: dict | None = None) -> _Inputs:
     if path.suffix == ".ssp":
         raise ConfigError(f"{point.config}: a sweep takes a TOML config or a scenario name, not an SSP "
                           "archive (run `cosim run` on the archive, or sweep the config it came from)")
-    cfg = experiment.load(point.config, point.sets)
+    cfg = cfg if cfg is not None else experiment.load(point.config, point.sets)
     fmus, paths = {}, {}
     for i, spec in enumerate(cfg.fmus):
         if spec.builtin:
@@ -207,12 +251,11 @@ def estimate_cost(point: Point, cache: dict | None = None) -> int:
     """
 
     cfg = experiment.load(point.config, point.sets)
-    key = (point.config, tuple(sorted((s.name, s.fmu) for s in cfg.fmus)))
-    mds = cache.get(key) if cache is not None else None
-    if mds is None:
-        mds = experiment.prepare(cfg)
-        if cache is not None:
-            cache[key] = mds
+    return _cost(cfg, _model_descriptions(cfg, {} if cache is None else cache))
+
+
+def _cost(cfg, mds: dict) -> int:
+    """:func:`estimate_cost` of a loaded config and its model descriptions."""
     cost = sum(cfg.stop // spec.step for spec in cfg.fmus)
     for spec in cfg.fmus:
         md = mds[spec.name]
@@ -342,23 +385,64 @@ def _digest(record: dict) -> str:
 
 
 def _write_point(folder: Path, point: Point, key: str, result: dict, inputs: dict | None = None) -> None:
+    """Write a point's files into ``folder``, its ``done.json`` (or ``failed.json``) last.
+
+    Where the disk refuses a file (full, read-only): the partly written file is removed
+    (which also frees its blocks), a small ``failed.json`` is written saying which file and
+    why (a rerun computes the point again) and the OSError is raised naming that file: the
+    sweep ends there (exit 1). If the folder cannot take even that ``failed.json`` (or
+    cannot be made), what was written stays with neither ``done.json`` nor ``failed.json``:
+    a rerun computes the point again all the same, since only a ``done.json`` makes a point
+    complete. ``run.json`` is written after the other files, so a refused ``results.csv``
+    leaves no ``run.json`` of this attempt saying ``ok``."""
     folder.mkdir(parents=True, exist_ok=True)
     for marker in (DONE, FAILED):  # the point is incomplete while its files are replaced
         if (folder / marker).exists():
             (folder / marker).unlink()
     files = result.get("files", {})
-    for name, data in files.items():
-        (folder / name).write_bytes(data)
+    written: dict[str, str] = {}
+    for name in sorted(files, key=lambda n: (n == "run.json", n)):
+        try:
+            (folder / name).write_bytes(files[name])
+        except OSError as e:
+            _refused(folder, point, key, folder / name, e, written)
+        written[name] = hashlib.sha256(files[name]).hexdigest()
     record = {"point": point.id, "config": point.config, "sets": point.sets, "params": point.params,
               "key": key, "inputs": inputs, "status": result["status"], "error": result["error"],
               "metrics": result["metrics"], "wall_s": result["wall_s"],
-              "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}}
+              "files": dict(sorted(written.items()))}
     record = json.loads(json.dumps(record, default=str))  # as a reader will see it
     record["digest"] = _digest(record)
     marker = DONE if result["status"] == "ok" else FAILED
     part = folder / f".{marker}.part"
-    part.write_text(json.dumps(record, indent=1) + "\n")
-    os.replace(part, folder / marker)  # written last: the point is complete only now
+    try:
+        part.write_text(json.dumps(record, indent=1) + "\n")
+        os.replace(part, folder / marker)  # written last: the point is complete only now
+    except OSError as e:
+        _refused(folder, point, key, part, e, written, report=folder / marker)
+
+
+def _refused(folder: Path, point: Point, key: str, path: Path, error: OSError, written: dict,
+             report: Path | None = None) -> None:
+    """The disk refused ``path`` (``report``: the name to give, when ``path`` is a
+    temporary file): remove it, leave a small failed.json if the folder takes it, and raise
+    the OSError naming the file."""
+    report = report or path
+    text = f"{error.strerror or error}: {report}"
+    path.unlink(missing_ok=True)
+    record = {"point": point.id, "config": point.config, "sets": point.sets, "key": key,
+              "status": "failed", "error": f"{text} (an environment fault, not the config)",
+              "files": dict(sorted(written.items()))}
+    part = folder / f".{FAILED}.part"
+    try:
+        part.write_text(json.dumps(record, default=str) + "\n")
+        os.replace(part, folder / FAILED)
+    except OSError:
+        try:
+            part.unlink(missing_ok=True)
+        except OSError:
+            pass
+    raise OSError(error.errno, error.strerror or str(error), str(report)) from None
 
 
 def _changed(old: dict | None, new: dict) -> str:
@@ -426,11 +510,36 @@ def worker_count(requested: int | None, points: int) -> int:
     return max(1, min(requested or _cores(), points, _cores()))
 
 
+def scheduler_address(scheduler: str) -> str:
+    """``--scheduler`` as given, if it is a Dask address with a host and a port
+    (``tcp://host:8786``, ``host:8786``, ``tls://...``); a ConfigError naming --scheduler
+    if not. Whether anything listens there is found out by connecting."""
+    from distributed.comm import get_address_host_port
+
+    why = None
+    try:
+        host, port = get_address_host_port(scheduler)
+        if not host or any(c.isspace() for c in host):
+            why = "no host name in it" if not host else f"{host!r} is not a host name"
+        elif not 0 < port < 65536:
+            why = f"port {port} is outside 1..65535"
+    except (ValueError, TypeError) as e:
+        why = str(e)
+    if why:
+        raise ConfigError(f"expected a Dask scheduler address such as tcp://host:8786, got {scheduler!r} "
+                          f"({why})", key="--scheduler")
+    return scheduler
+
+
 def _client(workers: int, scheduler: str | None):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler), None
+        except OSError as e:  # nobody answers there (a timeout), or the host is unknown
+            raise OSError(f"cannot connect to the Dask scheduler at {scheduler} (--scheduler): "
+                          f"{e}") from None
     # The scheduler always serves HTTP (health and metrics routes) even without a dashboard,
     # on dashboard_address or else on port 8787 (distributed.node.start_http_server's
     # default_port), and warns "Port 8787 is already in use" when another cluster holds
@@ -443,20 +552,29 @@ def _client(workers: int, scheduler: str | None):
 
 def run_points(points: list[Point], out: Path, workers: int | None = None,
                scheduler: str | None = None, plots: bool = False, progress: bool = True,
-               stream=None) -> list[dict]:
-    """Run ``points`` (skipping complete ones) and write ``out/sweep.csv``; return the rows."""
+               stream=None, title: str | None = None) -> list[dict]:
+    """Run ``points`` (skipping complete ones) and write ``out/sweep.csv``; return the rows.
+
+    Before anything is written under ``out``: every point is checked
+    (:func:`check_points`), ``scheduler`` must be an address (:func:`scheduler_address`)
+    and the cluster must be connected; ``title`` (a line for ``stream``) is printed only
+    then. An OSError (a full disk, a read-only folder) ends the sweep naming the file
+    (:func:`_write_point` says what a point's folder keeps)."""
     from dask.distributed import as_completed
 
     from fmus.builder import build_all
 
     out = Path(out)
     stream = stream or sys.stderr
-    (out / "points").mkdir(parents=True, exist_ok=True)
+    if scheduler:
+        scheduler_address(scheduler)
+    cache: dict = {}
+    checked = check_points(points, cache)
     hashes: dict = {}
-    inputs = {p.id: _inputs(p, hashes) for p in points}
+    inputs = {p.id: _inputs(p, hashes, checked[p.id][0]) for p in points}
     keys = {p.id: inputs[p.id].key() for p in points}
     records: dict[str, dict] = {}
-    todo = []
+    todo, again = [], []
     for p in points:
         rec, why = _complete(out / "points" / p.id, keys[p.id], inputs[p.id].summary())
         if rec is not None:
@@ -464,25 +582,30 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
         else:
             todo.append(p)
             if why:
-                print(f"sweep: {p.id} computed again: {why}", file=stream)
-    bar = SweepProgress(len(points), len(points) - len(todo), stream) if progress else None
-    if progress and not todo:
-        print(f"sweep: all {len(points)} points complete in {out}: nothing to run", file=stream)
-    if todo:
+                again.append(f"sweep: {p.id} computed again: {why}")
+    if not todo:
+        if title:
+            print(title, file=stream, flush=True)
+        if progress:
+            print(f"sweep: all {len(points)} points complete in {out}: nothing to run", file=stream)
+    else:
         n = None
+        notes = []
         if scheduler and workers is not None:
-            print(f"sweep: --workers {workers} ignored: the cluster at {scheduler} has its own workers",
-                  file=stream)
+            notes.append(f"sweep: --workers {workers} ignored: the cluster at {scheduler} has its own workers")
         if not scheduler:
             build_all()  # the local workers share this machine's FMU folder: build it once here
             n = worker_count(workers, len(todo))
             if workers is not None and n < workers:
-                print(f"sweep: --workers {workers} capped to {n} ({len(todo)} point(s) to run, "
-                      f"{_cores()} core(s))", file=stream)
-        cache: dict = {}
-        priority = {p.id: int(estimate_cost(p, cache) * p.weight) for p in todo}
+                notes.append(f"sweep: --workers {workers} capped to {n} ({len(todo)} point(s) to run, "
+                             f"{_cores()} core(s))")
+        priority = {p.id: int(_cost(*checked[p.id]) * p.weight) for p in todo}
         client, cluster = _client(n, scheduler)
         try:
+            (out / "points").mkdir(parents=True, exist_ok=True)  # only now: the sweep can start
+            for line in ([title] if title else []) + again + notes:
+                print(line, file=stream, flush=True)
+            bar = SweepProgress(len(points), len(points) - len(todo), stream) if progress else None
             client.register_plugin(BuildFmus())
             blobs: dict = {}  # a remote cluster gets the bytes of FMUs given by path, once each
             futures = {}
@@ -517,6 +640,7 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
             if cluster is not None:
                 cluster.close()
     rows = [_row(p, records[p.id]) for p in points]
+    out.mkdir(parents=True, exist_ok=True)
     write_table(out / "sweep.csv", rows)
     return rows
 
@@ -540,9 +664,14 @@ def write_table(path: Path, rows: list[dict]) -> None:
             if k not in cols and k != "wall_s":
                 cols.append(k)
     cols.append("wall_s")
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r.get(c), float) else r[c])
-                        for c in cols])
+    try:
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for r in rows:
+                w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r.get(c), float) else r[c])
+                            for c in cols])
+    except OSError as e:  # a full disk refuses the writes, not the open: name the file
+        if e.filename:
+            raise
+        raise OSError(e.errno, e.strerror or str(e), str(path)) from None

@@ -40,6 +40,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -83,9 +84,14 @@ def load_map(path) -> PlantMap:
     """Read and check the map file's form (names are checked against the FMU later)."""
     file = str(path)
     try:
-        raw = tomllib.loads(Path(path).read_text())
+        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError("map file not found", file) from None
+    except IsADirectoryError:
+        raise ConfigError("is a folder; expected a map file (TOML)", file, "--map") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start}); "
+                          "expected a map file (TOML)", file, "--map") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"TOML syntax error: {e}", file) from None
     bad = set(raw) - _KNOWN_MAP
@@ -143,7 +149,7 @@ def check_entries(pm: PlantMap, ours_md, theirs_md, plant_path: str) -> None:
         o, t = ov[name], tv[e.theirs]
         ok = {"input": ("input",), "output": ("output",), "parameter": ("parameter", "input")}
         if t.causality not in ok.get(o.causality, (o.causality,)):
-            raise ConfigError(f"our {name} is an {o.causality}, their {e.theirs} is an {t.causality}: "
+            raise ConfigError(f"our {name} is {_a(o.causality)}, their {e.theirs} is {_a(t.causality)}: "
                               "inputs map to inputs, outputs to outputs, parameters to parameters",
                               pm.file, key)
         transformed = e.factor != 1.0 or e.offset != 0.0
@@ -153,6 +159,11 @@ def check_entries(pm: PlantMap, ours_md, theirs_md, plant_path: str) -> None:
             why = convert.problem(o.type, t.type, transformed, e.threshold)
         if why:
             raise ConfigError(f"{name} ({o.type}) <-> {e.theirs} ({t.type}): {why}", pm.file, key)
+
+
+def _a(word: str) -> str:
+    """``word`` with its indefinite article: 'an input', 'a parameter'."""
+    return f"{'an' if word[:1].lower() in 'aeiou' else 'a'} {word}"
 
 
 def _refs(x) -> list[str]:
@@ -330,6 +341,33 @@ def _rename(x, mapped):
     if isinstance(x, dict):
         return {k: _rename(v, mapped) for k, v in x.items()}
     return x
+
+
+def _toml_key(name: str) -> str:
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
+
+
+def map_error(e: ConfigError, pm: PlantMap, raw: dict, ours_raw: dict) -> ConfigError:
+    """A ConfigError about their config (``raw``, made by :func:`their_config`), its key
+    named as the map file has it: ``fmus[i].start.NAME`` of their instance is the map's
+    ``start.NAME`` (a ``[start]`` entry), else the ``variables.OURS`` entry that carried
+    our start value OURS onto their NAME. Any other error is returned as it is."""
+    names = [f.get("name") for f in raw.get("fmus", [])]
+    prefix = f"fmus[{names.index(pm.instance)}].start." if pm.instance in names else None
+    if e.file != pm.file or not e.key or not prefix or not e.key.startswith(prefix):
+        return e
+    theirs = e.key[len(prefix):]
+    if theirs in pm.start:
+        key = f"start.{_toml_key(theirs)}"
+    else:
+        ours_start = next((f.get("start", {}) for f in ours_raw.get("fmus", []) if f.get("name") == pm.instance), {})
+        ours = next((n for n, en in pm.entries.items() if en.theirs == theirs and n in ours_start), None)
+        if ours is None:
+            return e
+        key = f"variables.{_toml_key(ours)}"
+    where = f"{e.file}: {e.key}: "
+    text = str(e)
+    return ConfigError(text[len(where):] if text.startswith(where) else text, pm.file, key)
 
 
 def their_plant(pm: PlantMap, ours_cfg, plant: str):

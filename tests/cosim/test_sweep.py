@@ -157,7 +157,7 @@ def test_set_fixes_a_value_beside_the_axes(tmp_path, capsys):
     (["--grid", "Ts=1e-4,3e-4", "--set", "Ts=2e-4"], "--set Ts=2e-4: Ts is also a sweep axis"),
     (["--zip", "Ts=1e-4,3e-4", "--set", " Ts =2e-4"], "Ts is also a sweep axis"),
     (["--grid", "Ts=1e-4,3e-4", "--set", "stop_time"], "--set expects NAME=VALUE, got 'stop_time'"),
-    (["--grid", "Ts=1e-4,3e-4", "--set", "nosuch=1"], "--set nosuch: not a scenario variable"),
+    (["--grid", "Ts=1e-4,3e-4", "--set", "nosuch=1"], ("--set nosuch", "not a scenario variable")),
 ])
 def test_a_bad_set_is_bad_input(tmp_path, capsys, bad, expect):
     from cosim.cli import main
@@ -165,7 +165,8 @@ def test_a_bad_set_is_bad_input(tmp_path, capsys, bad, expect):
     out = tmp_path / "s"
     assert main(["sweep", "vsi-rl-fcs", *bad, "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and expect in err and "Traceback" not in err
+    words = (expect,) if isinstance(expect, str) else expect
+    assert len(err.strip().splitlines()) == 1 and all(w in err for w in words) and "Traceback" not in err, err
     assert not out.exists()
 
 
