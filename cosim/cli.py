@@ -5,6 +5,7 @@ Exit status: 0 success; 1 a run failed (or ``validate`` found problems); 2 bad i
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -55,8 +56,10 @@ def _under_a_file(p: Path) -> Path | None:
 
 
 def out_folder(arg: str, option: str = "--out") -> Path:
-    """An output folder as given: a ConfigError (before anything runs) if it is a file or
-    lies under one."""
+    """An output folder as given: a ConfigError (before anything runs) if it is empty, a
+    file or lies under one."""
+    if not arg.strip():
+        raise ConfigError("expected a folder, got an empty name", key=option)
     p = Path(arg)
     if p.exists() and not p.is_dir():
         raise ConfigError(f"{p} is a file; expected a folder (existing or to be made)", key=option)
@@ -67,7 +70,9 @@ def out_folder(arg: str, option: str = "--out") -> Path:
 
 
 def out_file(arg: str, option: str = "-o") -> Path:
-    """An output file as given: a ConfigError if it is a folder or lies under a file."""
+    """An output file as given: a ConfigError if it is empty, a folder or lies under a file."""
+    if not arg.strip():
+        raise ConfigError("expected a file name, got an empty one", key=option)
     p = Path(arg)
     if p.is_dir():
         raise ConfigError(f"{p} is a folder; expected the file to write", key=option)
@@ -130,7 +135,7 @@ def cmd_run(args) -> int:
     from cosim import experiment
 
     target = args.config or DEFAULT_SCENARIO
-    out = out_folder(args.out) if args.out else None
+    out = out_folder(args.out) if args.out is not None else None
     cfg = experiment.load(target, args.set)
     cfg.limits = not args.no_limits
     name = cfg.scenario or Path(cfg.file).stem
@@ -159,11 +164,14 @@ def cmd_sweep(args) -> int:
         raise ConfigError("expected at least one --grid or --zip axis", key="--grid")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers expects a number >= 1, got {args.workers}", key="--workers")
+    out = out_folder(args.out) if args.out is not None else None
+    if args.scheduler is not None:
+        sweep.scheduler_address(args.scheduler)
     points = sweep.grid_points(args.config, args.grid, args.zip, args.set)
     name = config_name(args.config)
-    out = Path(args.out) if args.out else Path("runs") / f"sweep-{name}"
-    print(f"sweep of {name}: {len(points)} points -> {out}", file=sys.stderr)
-    rows = sweep.run_points(points, out, workers=args.workers, scheduler=args.scheduler, plots=args.plots)
+    out = out or out_folder(str(Path("runs") / f"sweep-{name}"))
+    rows = sweep.run_points(points, out, workers=args.workers, scheduler=args.scheduler, plots=args.plots,
+                            title=f"sweep of {name}: {len(points)} points -> {out}")
     failed = [r for r in rows if r["status"] != "ok"]
     for r in failed:
         print(f"failed: {r['point']}: {r['error']}", file=sys.stderr)
@@ -181,7 +189,7 @@ def config_name(target: str) -> str:
 def cmd_reproduce(args) -> int:
     from cosim.papers import reproduce
 
-    out = out_folder(args.out or str(Path("runs") / f"reproduce-{args.paper}"))
+    out = out_folder(str(Path("runs") / f"reproduce-{args.paper}") if args.out is None else args.out)
     rows = reproduce.reproduce(args.paper, out, workers=args.workers, scheduler=args.scheduler)
     reproduce.print_table(rows)
     print(f"table: {out / 'table.md'}  {out / 'table.csv'}")
@@ -195,8 +203,11 @@ def cmd_plot(args) -> int:
     for need in ("run.json", "results.csv"):
         if not (d / need).is_file():
             raise ConfigError(f"{d}: no {need} (expected a folder written by cosim run)")
-    for path in plots.redraw(d):
+    skipped: list[str] = []   # as cosim run: the plots that can be drawn are, the others say why
+    for path in plots.redraw(d, skipped):
         print(path)
+    if skipped:
+        _eprint(f"plots: not drawn: {plots.not_drawn(skipped)}")
     return 0
 
 
@@ -271,9 +282,10 @@ def cmd_export_osp(args) -> int:
     cfg = experiment.load(args.config, args.set)
     try:
         mds = experiment.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
-        for note in osp.check_osp(cfg, mds):
+        path = osp.export_osp(cfg, mds, out)
+        for note in osp.check_osp(cfg, mds):   # after the export: a failed one is its one line
             _eprint(f"note: {note}")
-        print(osp.export_osp(cfg, mds, out))
+        print(path)
     finally:
         experiment.release(cfg)
     return 0
@@ -322,8 +334,26 @@ def cmd_validate(args) -> int:
     return worst
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (exit 2) like every other bad input; the
+    usage stays one ``--help`` away."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _wall_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected wall seconds > 0, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected wall seconds > 0, got {text!r}")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="cosim", description="FCS-MPC co-simulation: build FMUs, run experiments.")
+    ap = _Parser(prog="cosim", description="FCS-MPC co-simulation: build FMUs, run experiments.")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("build", help="build the built-in FMUs")
     p.add_argument("names", nargs="*", help="which FMUs (default: all)")
@@ -337,7 +367,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="results folder (default runs/NAME)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a scenario variable, else instance.variable (a start value)")
-    p.add_argument("--timeout", type=float, metavar="SECONDS",
+    p.add_argument("--timeout", type=_wall_seconds, metavar="SECONDS",
                    help="end the run as 'timeout' after this much wall time (default: the config's timeout, else none)")
     p.add_argument("--overwrite", action="store_true",
                    help="empty an --out folder that holds files no run wrote (an earlier run's are replaced anyway)")

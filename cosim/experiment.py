@@ -64,6 +64,8 @@ def list_scenarios() -> dict[str, str]:
 def locate(name: str) -> tuple[Path, str | None]:
     """A config path or a scenario name -> (file, scenario name or None)."""
     p = Path(name)
+    if p.is_dir():
+        raise ConfigError(f"{name} is a folder; expected a scenario name, a CONFIG.toml or a SYSTEM.ssp")
     if p.suffix in (".toml", ".ssp") or p.is_file() or "/" in name:
         if not p.is_file():
             raise ConfigError(f"config file not found: {name}")
@@ -141,7 +143,11 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
     cmp.check_entries(pm, mds[pm.instance], theirs_md, str(plant_path))
     raw, notes = cmp.their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent,
                                   mds[pm.instance])
-    theirs_cfg = from_dict(raw, pm.file, [], base=Path(pm.file).parent)
+    try:  # their config checked against their FMU before either run writes anything
+        theirs_cfg = from_dict(raw, pm.file, [], base=Path(pm.file).parent)
+        prepare(theirs_cfg)
+    except ConfigError as e:
+        raise cmp.map_error(e, pm, raw, ours_cfg.raw) from None
     theirs_cfg.scenario = ours_cfg.scenario
     a = run(ours_cfg, out / "ours", progress=progress, plots=plots)
     b = run(theirs_cfg, out / "theirs", progress=progress, plots=plots)
@@ -239,10 +245,10 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
     before = notices(cfg, mds)
     if strict and before:
         raise ConfigError(f"--strict: {len(before)} notice(s): " + "; ".join(before), cfg.file)
-    for n in before:
-        print(f"note: {n}", file=sys.stderr)
     timeout = cfg.timeout if timeout is None else timeout
     with RunFolder(Path(out), overwrite) as folder:
+        for n in before:   # once the folder is ours: a refused folder is one line alone
+            print(f"note: {n}", file=sys.stderr)
         info = _start_info(cfg, mds)
         info["notices"] = before
         folder.write(info)
@@ -328,11 +334,16 @@ def _figures_and_plots(info: dict, cfg: Config, folder: "RunFolder", plots: bool
     info["metrics"] = met
     if plots:
         from cosim.analysis import plots as p
+        skipped: list[str] = []   # the plots that cannot be drawn, with why: the others are drawn
         try:
             drawn = p.draw(out, cfg.metrics, rec.columns, rec.data, title=cfg.scenario or Path(cfg.file).stem,
-                           plots=cfg.raw.get("plots", {}), all_rows=rec.all_rows, whole=rec.whole)
+                           plots=cfg.raw.get("plots", {}), all_rows=rec.all_rows, whole=rec.whole,
+                           skipped=skipped)
             info["plots"] = [x.name for x in drawn]
             folder.files += info["plots"]
+            if skipped:
+                info["plots_error"] = p.not_drawn(skipped)
+                print(f"plots: not drawn: {info['plots_error']}", file=sys.stderr)
         except ValueError as e:  # the same reason the figures give (e.g. a window too long)
             info["plots_error"] = f"{type(e).__name__}: {e}"
             print(f"plots: not drawn: {e}", file=sys.stderr)
@@ -475,8 +486,12 @@ class RunFolder:
         read-only during the run): atomically if the disk allows it, else the essentials
         written over the run.json the run began with (in place: a full disk has no room for a
         new file, but the blocks of the old one are still ours)."""
-        info["status"] = "failed"
-        info["error"] = {"message": f"{_os_text(error)} (an environment fault, not the config)"}
+        fault = f"{_os_text(error)} (an environment fault, not the config)"
+        if info.get("status") == "failed" and isinstance(info.get("error"), dict):
+            info["error"]["then"] = fault   # the run's own failure (the disk filling up) stays first
+        else:
+            info["status"] = "failed"
+            info["error"] = {"message": fault}
         try:
             self.write(info)
             return

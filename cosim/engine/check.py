@@ -6,6 +6,8 @@ asks for belong to the layer that computes them, which passes its references to
 """
 from __future__ import annotations
 
+import math
+
 from cosim.engine import convert
 from cosim.engine.config import Config, explain, near_names
 from cosim.engine.errors import ConfigError
@@ -35,7 +37,9 @@ def value_problem(name: str, var, value) -> str:
     if var.type not in _SETTABLE_TYPES or getattr(var, "dimensions", None):
         return (f"{name} is {'an array of ' if getattr(var, 'dimensions', None) else 'a '}{typ}, which "
                 "the master cannot set (it sets Real/Float64, Integer/Int32, Boolean and String scalars)")
-    return f"{name} is a {typ}: expected {_EXPECTED[var.type]}, got {value!r}"
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{name} is a {typ}: expected a finite number, got {value!r}"
+    return f"{name} is a {typ}: expected {_EXPECTED[var.type]}, got {value!r:.60}"
 
 
 class Names:
@@ -99,7 +103,7 @@ def check_limits(cfg: Config, mds: dict) -> None:
     if steps > MAX_STEPS or size > MAX_RESULT_BYTES:
         raise ConfigError(f"{cfg.t(cfg.stop):g} s would take {steps:.3g} FMU steps and write up to "
                           f"{size / 1e9:.3g} GB of results; the limits are {MAX_STEPS:.0e} steps and "
-                          f"{MAX_RESULT_BYTES / 1e9:g} GB (give --no-limits to run it anyway)",
+                          f"{MAX_RESULT_BYTES / 1e9:g} GB (cosim run --no-limits runs it anyway)",
                           cfg.file, "stop_time")
 
 
@@ -112,7 +116,7 @@ def _check_fmus(cfg: Config, mds: dict, names: Names, roles: dict) -> None:
             if v.causality not in ("parameter", "input"):
                 raise ConfigError(f"{spec.name}.{name} is an {v.causality}: only parameters and "
                                   "inputs take start values", f, key)
-            if not type_ok(v, value):
+            if not type_ok(v, value) or (isinstance(value, float) and not math.isfinite(value)):
                 raise ConfigError(value_problem(f"{spec.name}.{name}", v, value), f, key)
         role = roles[spec.name]
         if cfg.stop % spec.step and not variable_step(mds[spec.name]):

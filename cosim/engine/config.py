@@ -148,6 +148,8 @@ _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 MAX_EXPRESSION = 500        # characters of one "$..." expression
 MAX_DEPTH = 40              # nesting of operators and parentheses in it
 MAX_INT = 2**63             # an integer result beyond +-2^63 is an error (no FMI integer holds it)
+MAX_TICKS = 10**30          # a time beyond this many ticks is refused (ticks * tick stays a float)
+MAX_NAME = 100              # characters of an instance name (it names folders and files)
 _REF = re.compile(r"\$\{?([A-Za-z_]\w*)\}?")
 
 
@@ -161,7 +163,11 @@ def _evaluate(text: str, variables: dict, where: str, file: str):
     depth, whose every step must stay finite (and integers within +-2^63)."""
     whole = re.fullmatch(r"\$\{?([A-Za-z_]\w*)\}?", text.strip())
     if whole and whole.group(1) in variables and not _is_number(variables[whole.group(1)]):
-        return variables[whole.group(1)]  # "$name" alone: the variable as it is (a string, a bool)
+        value = variables[whole.group(1)]
+        if isinstance(value, str) and "$" in value:
+            raise ConfigError(f"cannot evaluate {text!r}: ${whole.group(1)} is not known yet: a variable may "
+                              "use only the variables above it (and never itself)", file, where)
+        return value  # "$name" alone: the variable as it is (a string, a bool)
     if len(text) > MAX_EXPRESSION:
         raise ConfigError(f"expression of {len(text)} characters; at most {MAX_EXPRESSION}", file, where)
     expr = _REF.sub(r"\1", text)
@@ -190,6 +196,9 @@ def _evaluate(text: str, variables: dict, where: str, file: str):
                 raise ConfigError(f"unknown variable ${node.id} in {shown}; [variables] has "
                                   f"{', '.join(variables) or 'none'}", file, where)
             value = variables[node.id]
+            if isinstance(value, str) and "$" in value:
+                fail(f"${node.id} is not known yet: a variable may use only the variables above it "
+                     "(and never itself)")
             if not _is_number(value):
                 fail(f"${node.id} is {value!r}, not a number (arithmetic takes numbers only)")
             return checked(value)
@@ -231,23 +240,31 @@ def parse_value(text: str):
     """A ``--set`` value: a TOML value (number, true/false, "string") or a bare string."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, ValueError):   # ValueError: an integer of > 4300 digits
         return text
 
 
 def to_ticks(seconds, tick: float, file: str, key: str, positive: bool = True) -> int:
     """Seconds -> whole ticks, or a ConfigError saying it is not a whole number of ticks."""
     if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds):
-        raise ConfigError(f"expected a time in seconds, got {seconds!r}", file, key)
+        raise ConfigError(f"expected a time in seconds, got {seconds!r:.60}", file, key)
     if positive and seconds <= 0:
         raise ConfigError(f"expected a time > 0 s, got {seconds!r}", file, key)
     if seconds < 0:
         raise ConfigError(f"expected a time >= 0 s, got {seconds!r}", file, key)
     # exact decimal arithmetic: 100e-6 / 1e-9 is 1e5 ticks even where the floats disagree
-    n = Fraction(repr(float(seconds))) / Fraction(repr(float(tick)))
+    try:
+        n = Fraction(repr(float(seconds))) / Fraction(repr(float(tick)))
+    except OverflowError:   # an integer too large for a float
+        raise ConfigError(f"expected a time in seconds, got a number of {len(str(seconds))} digits", file, key) from None
+    if n > MAX_TICKS:
+        raise ConfigError(f"{seconds!r} s is more than the master counts ({float(MAX_TICKS) * tick:g} s at "
+                          f"a tick of {tick:g} s)", file, key)
     k = round(n)
     if abs(n - k) > Fraction(1, 10**6):
         raise ConfigError(f"{seconds!r} s is not a whole number of ticks ({tick:g} s)", file, key)
+    if k == 0 and seconds != 0:
+        raise ConfigError(f"{seconds!r} s is shorter than one tick ({tick:g} s)", file, key)
     return int(k)
 
 
@@ -277,12 +294,19 @@ def load_toml(path: Path, sets: list[str] | None = None, builtin=()) -> Config:
     ``builtin`` is a built-in FMU (``FmuSpec.builtin``, its path found later by whoever
     builds it); any other is a path relative to the file."""
     file = str(path)
+    if Path(path).is_dir():
+        raise ConfigError("a folder, not a config file", file)
     try:
-        raw = tomllib.loads(Path(path).read_text())
+        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"TOML syntax error: {e}", file) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"cannot read: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"not a TOML file (TOML is UTF-8 text; byte {e.start} is {e.object[e.start:e.start + 1]!r})",
+                          file) from None
+    except ValueError as e:   # an integer of more than 4300 digits
+        raise ConfigError(f"cannot read: {e}", file) from None
+    except OSError as e:
+        raise ConfigError(f"cannot read: {e.strerror or e}", file) from None
     return from_dict(raw, file, sets or [], base=Path(path).parent, builtin=builtin)
 
 
@@ -428,6 +452,10 @@ def near_names(name: str, names) -> list[str]:
     return list(dict.fromkeys(same + close + holds))[:5]
 
 
+def _short(text: str) -> str:
+    return text if len(text) <= 40 else text[:30] + f"... ({len(text)} characters)"
+
+
 def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, origins: dict) -> None:
     """``--set``: a scenario variable first, then ``instance.variable`` (a start value).
     ``origins`` gets, per variable name or start-value key, the ``--set`` that gave it."""
@@ -439,20 +467,20 @@ def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, ori
         value = parse_value(v)
         if k in variables:
             variables[k] = value
-            origins[f"variables.{k}"] = f"--set {k}={v}"
+            origins[f"variables.{k}"] = f"--set {k}={_short(v)}"
         elif "." in k and k.split(".", 1)[0] in names:
             inst, var = k.split(".", 1)
             f = fmus_raw[names.index(inst)]
             if not isinstance(f.get("start", {}), dict):
                 raise ConfigError("expected a table of variable = value", file, f"fmus[{names.index(inst)}].start")
             f.setdefault("start", {})[var] = value
-            origins[f"fmus[{names.index(inst)}].start.{var}"] = f"--set {k}={v}"
+            origins[f"fmus[{names.index(inst)}].start.{var}"] = f"--set {k}={_short(v)}"
         else:
             near = near_names(k, variables)
             hint = f"; did you mean {' or '.join(near)}?" if near else ""
             raise ConfigError(f"not a scenario variable ({', '.join(variables) or 'none'}) nor "
                               f"instance.variable of an instance ({', '.join(map(str, names))}){hint}",
-                              file, f"--set {k}")
+                              file, f"--set {s}")
 
 
 def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
@@ -466,9 +494,9 @@ def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
             raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_FMU))}", file,
                               f"{key}.{sorted(bad)[0]}")
         name = f.get("name")
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name) or len(name) > MAX_NAME:
             raise ConfigError(f"expected an instance name of ASCII letters, digits and _ (not first; "
-                              f"no dots), got {name!r}",
+                              f"no dots; at most {MAX_NAME}), got {name!r:.60}",
                               file, f"{key}.name")
         if name in [x.name for x in fmus]:
             raise ConfigError(f"duplicate instance name {name!r}", file, f"{key}.name")
@@ -533,6 +561,11 @@ def _events(table: list, ref, tick: float, stop: int, file: str) -> list[Event]:
         key = f"events[{i}]"
         if not isinstance(e, dict) or not {"at", "set", "value"} <= set(e):
             raise ConfigError("expected a table with 'at', 'set' and 'value'", file, key)
+        bad = set(e) - {"at", "set", "value"}
+        if bad:
+            raise ConfigError("unknown key; expected at, set, value", file, f"{key}.{sorted(bad)[0]}")
+        if isinstance(e["value"], float) and not math.isfinite(e["value"]):
+            raise ConfigError(f"expected a finite value, got {e['value']!r}", file, f"{key}.value")
         at = to_ticks(e["at"], tick, file, f"{key}.at", positive=False)
         if at > stop:
             raise ConfigError(f"event at {e['at']!r} s is after the stop time", file, f"{key}.at")

@@ -71,6 +71,8 @@ class CsvRecorder:
         with self._lock:
             if self._file.closed:
                 return
+            if self.error is not None:   # after a failed write, never again: the file may end
+                raise self.error         # in a half row now, which close() cuts off
             lines, pop = self._lines, self._lines.popleft
             n = len(lines)
             try:
@@ -89,6 +91,8 @@ class CsvRecorder:
         try:
             if self.error is None:
                 self.flush()
+        except OSError:   # kept in self.error: the rows are cut below, then it is raised
+            pass
         finally:
             with self._lock:
                 try:
@@ -96,8 +100,11 @@ class CsvRecorder:
                 except OSError:   # its buffer could not be written either: self.error says why
                     pass
         if self.error is not None:
-            try:   # keep the whole rows, not the half row a full disk leaves at the end
-                os.truncate(self.path, self._whole)
+            try:   # keep every whole row that reached the disk, not the half row at the end
+                with open(self.path, "rb") as f:
+                    f.seek(self._whole)
+                    tail = f.read()
+                os.truncate(self.path, self._whole + tail.rfind(b"\n") + 1)
             except OSError:
                 pass
             raise self.error

@@ -170,7 +170,14 @@ def export_osp(cfg: Config, mds: dict, out_dir) -> Path:
                 n += 1
                 name = f"{p.stem}_{n}{p.suffix}"
             sources[p] = name
+    written: list[Path] = []
+    try:
+        for p, name in sources.items():
+            written.append(out / name)
             shutil.copyfile(p, out / name)
+    except OSError as e:   # a full disk: name what could not be written, leave no half export
+        _remove(written)
+        raise OSError(e.errno, e.strerror, str(written[-1])) from None
 
     lines = ['<?xml version="1.0" encoding="utf-8"?>',
              f'<!-- exported by fcsmpc-cosim from {Path(cfg.file).name}'
@@ -224,5 +231,17 @@ def export_osp(cfg: Config, mds: dict, out_dir) -> Path:
         lines.append("    </Connections>")
     lines.append("</OspSystemStructure>")
     path = out / FILE_NAME
-    path.write_text("\n".join(lines) + "\n")
+    try:
+        path.write_text("\n".join(lines) + "\n")
+    except OSError as e:
+        _remove(written + [path])
+        raise OSError(e.errno, e.strerror, str(path)) from None
     return path
+
+
+def _remove(paths) -> None:
+    for p in paths:
+        try:
+            p.unlink(missing_ok=True)
+        except OSError:
+            pass

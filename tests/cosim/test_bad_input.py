@@ -160,6 +160,22 @@ MINI_CASES = [
     ("metrics-number", {"top": "metrics = 5"}, "metrics", ["expected a [metrics] table, got 5"]),
     ("delay-true", {"fmu": "delay = true"}, "fmus[0].delay", ["expected 0 or 1", "got True"]),
     ("name-not-ascii", {"name": "pläntß"}, "fmus[0].name", ["ASCII letters, digits and _", "'pläntß'"]),
+    # from the hostile-input probe of the first version
+    ("name-too-long", {"name": "a" * 101}, "fmus[0].name", ["at most 100"]),
+    ("step-below-a-tick", {"step": "1e-300"}, "fmus[0].step", ["1e-300 s is shorter than one tick (1e-09 s)"]),
+    ("record-step-below-a-tick", {"top": "[record]\nstep = 1e-20"}, "record.step", ["shorter than one tick"]),
+    ("event-below-a-tick", {"top": '[[events]]\nat = 1e-20\nset = "plant.Sa"\nvalue = 1'}, "events[0].at",
+     ["shorter than one tick"]),
+    ("record-step-huge", {"top": "[record]\nstep = 1e300"}, "record.step", ["1e+300 s is more than the master counts"]),
+    ("event-unknown-key", {"top": '[[events]]\nat = 0.005\nset = "plant.Sa"\nvalue = 1\nfoo = 1'}, "events[0].foo",
+     ["unknown key; expected at, set, value"]),
+    ("event-value-nan", {"top": '[[events]]\nat = 0.005\nset = "plant.R"\nvalue = nan'}, "events[0].value",
+     ["expected a finite value, got nan"]),
+    ("start-nan", {"fmu": "[fmus.start]\nR = nan"}, "fmus[0].start.R", ["plant.R is a Real: expected a finite number, got nan"]),
+    ("variables-cycle", {"top": '[variables]\na = "$b"\nb = "$a"', "step": '"$a"'}, "variables.a",
+     ["$b is not known yet: a variable may use only the variables above it"]),
+    ("variable-uses-itself", {"top": '[variables]\nTs = "$Ts * 2"'}, "variables.Ts", ["$Ts is not known yet"]),
+    ("integer-of-5000-digits", {"top": "[variables]\nI = " + "9" * 5000}, None, ["cannot read: Exceeds the limit"]),
 ]
 
 
@@ -170,7 +186,7 @@ def test_bad_values_and_types(tmp_path, capsys, no_fmu_load, case):
     out = tmp_path / "o"
     status, err = run_cli(capsys, path, "--out", str(out))
     line = one_line(err)
-    assert status == 2 and f"{path}: {key}: " in line, line
+    assert status == 2 and (f"{path}: {key}: " if key else f"{path}: ") in line, line
     for w in words:
         assert w in line, line
     assert not out.exists()
@@ -181,7 +197,7 @@ def test_set_errors_name_the_set(capsys, no_fmu_load):
     for args, words in ((["--set", "Ts=abc"], ["--set Ts=abc: expected a time in seconds, got 'abc' (in fmus[1].step)"]),
                         (["--set", "Ts=1e-4", "--set", "plant.R=abc"],
                          ["--set plant.R=abc: plant.R is a Real: expected a number, got 'abc' (in fmus[0].start.R)"]),
-                        (["--set", "Iref=5"], ["--set Iref: not a scenario variable", "did you mean I_ref"]),
+                        (["--set", "Iref=5"], ["--set Iref=5: not a scenario variable", "did you mean I_ref"]),
                         (["--set", "ctrl.Iref=5"], ["no variable 'Iref' (similar: I_ref"])):
         status, err = run_cli(capsys, "vsi-rl-fcs", *args)
         line = one_line(err)
@@ -207,7 +223,7 @@ def test_a_run_beyond_the_limits_is_refused_before_it_starts(tmp_path, capsys, n
     status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "stop_time=1e12", "--out", str(out))
     line = one_line(err)
     assert status == 2 and "--set stop_time=1e12: 1e+12 s would take 5e+16 FMU steps" in line, line
-    assert "GB of results; the limits are 1e+09 steps and 10 GB (give --no-limits" in line
+    assert "GB of results; the limits are 1e+09 steps and 10 GB (cosim run --no-limits runs it anyway)" in line
     assert not out.exists()
     cfg = experiment.load("vsi-rl-fcs", ["stop_time=1e12"])
     cfg.limits = False
@@ -256,3 +272,41 @@ def test_output_paths_that_cannot_be_written(tmp_path, capsys, no_fmu_load, args
     for w in words:
         assert w in line, line
     assert sorted(p.name for p in tmp_path.rglob("*")) == before and file.read_text() == "mine\n"
+
+
+def test_configs_that_are_not_text_or_not_files(tmp_path, capsys, no_fmu_load):
+    folder = tmp_path / "d.toml"
+    folder.mkdir()
+    binary = tmp_path / "b.toml"
+    binary.write_bytes(bytes(range(128, 256)))
+    for target, words in ((str(folder), "is a folder; expected a scenario name, a CONFIG.toml"),
+                          (str(binary), "b.toml: not a TOML file (TOML is UTF-8 text; byte 0 is b'\\x80')")):
+        status, err = run_cli(capsys, target)
+        assert status == 2 and words in one_line(err), err
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "--timeout", "abc"], "argument --timeout: expected wall seconds > 0, got 'abc'"),
+    (["run", "--timeout", "0"], "expected wall seconds > 0, got '0'"),
+    (["run", "--timeout", "nan"], "expected wall seconds > 0, got 'nan'"),
+    (["run", "--out", ""], "--out: expected a folder, got an empty name"),
+    (["run", "--no-such-option"], "unrecognized arguments: --no-such-option"),
+    (["sweep", "vsi-rl-fcs", "--workers", "abc"], "argument --workers: invalid int value: 'abc'"),
+])
+def test_command_line_errors_are_one_line(capsys, no_fmu_load, args, words):
+    try:
+        status = main(args)       # a bad value main() checks
+    except SystemExit as e:       # a bad option argparse refuses
+        status = e.code
+    assert status == 2
+    assert words in one_line(capsys.readouterr().err)
+
+
+def test_a_refused_folder_is_one_line_even_with_notices(tmp_path, capsys, no_fmu_load):
+    """The notices of a run (here: a run shorter than its figures' window) are printed once
+    the run has its folder; a folder refused is its one line alone."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "mine.txt").write_text("x")
+    status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "stop_time=0.02", "--out", str(out))
+    assert status == 2 and "holds files no run wrote (mine.txt)" in one_line(err)

@@ -4,6 +4,7 @@ status 1 and one line naming the file, and a run that had started leaves a run.j
 tmpfs mounts, so these tests need root (they are skipped elsewhere)."""
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 
@@ -21,10 +22,11 @@ def _mount(path, options):
     return path
 
 
-@pytest.fixture
-def disk(tmp_path):
-    """1 MB of disk: a 0.2 s vsi-rl-fcs run writes about 1.4 MB of results.csv."""
-    d = _mount(tmp_path / "disk", "size=1m")
+@pytest.fixture(params=["1m", "300k"])
+def disk(tmp_path, request):
+    """A small disk: a 0.2 s vsi-rl-fcs run writes about 1.4 MB of results.csv, in blocks of
+    4096 rows (about 700 kB): 1 MB fills in the second block, 300 kB in the first."""
+    d = _mount(tmp_path / "disk", f"size={request.param}")
     yield d
     subprocess.run(["umount", str(d)])
 
@@ -54,6 +56,8 @@ def test_a_full_disk_fails_the_run_and_says_so(disk, capsys, built):
     cols, data = read_csv(out / "results.csv")     # whole rows only: the half row is cut
     assert data.shape[0] > 1000 and data.shape[1] == len(cols)
     assert data[-1, 0] < 0.2
+    with open(out / "results.csv", newline="") as f:   # every row whole
+        assert {len(r) for r in csv.reader(f)} == {len(cols)}
 
 
 def test_a_read_only_folder_is_one_line(read_only, capsys, built):
@@ -64,3 +68,19 @@ def test_a_read_only_folder_is_one_line(read_only, capsys, built):
     status = main(["export-ssp", "vsi-rl-fcs", "-o", str(read_only / "s.ssp")])
     err = lines(capsys.readouterr().err)
     assert status == 1 and len(err) == 1 and "Read-only file system" in err[0], err
+
+
+def test_exports_on_a_full_disk_name_the_file_and_leave_no_half_export(tmp_path, capsys, built):
+    small = _mount(tmp_path / "small", "size=300k")   # less than one built FMU
+    try:
+        status = main(["export-osp", "vsi-rl-fcs", "-o", str(small / "osp")])
+        err = capsys.readouterr().err.splitlines()     # no notes before the error either
+        assert status == 1 and len(err) == 1 and "No space left on device" in err[0], err
+        assert str(small / "osp") in err[0]                  # ours, not the FMU it copies from
+        assert list((small / "osp").iterdir()) == []
+        status = main(["export-ssp", "vsi-rl-fcs", "-o", str(small / "s.ssp")])
+        err = lines(capsys.readouterr().err)
+        assert status == 1 and len(err) == 1 and str(small / "s.ssp") in err[0], err
+        assert sorted(p.name for p in small.iterdir()) == ["osp"]   # no s.ssp.part
+    finally:
+        subprocess.run(["umount", str(small)])

@@ -148,7 +148,10 @@ def export(cfg: Config, mds: dict, out) -> Path:
             for arc, path in files.items():
                 add(z, arc, Path(path).read_bytes(), zipfile.ZIP_STORED)  # an FMU is a zip already
         part.replace(out)
-    except BaseException:  # a full disk, Ctrl-C: no half archive left behind
+    except OSError as e:  # a full disk: no half archive left behind, and the file named
+        part.unlink(missing_ok=True)
+        raise OSError(e.errno, e.strerror, str(out)) from None
+    except BaseException:  # Ctrl-C: no half archive left behind either
         part.unlink(missing_ok=True)
         raise
     return out

@@ -91,3 +91,104 @@ def test_cosim_compare_refuses_it_in_one_line(tmp_path, built, capsys):
     raw, _ = compare.their_config(ours.raw, compare.load_map(map_path), plant, Path(ours.file).parent,
                                   read_fmu(built["vsi_rl"]))
     assert raw["fmus"][0]["start"]["load.R"] == 10.0
+
+
+# -- the map file as bad input, found before either run (issue 16) ---------------------------
+from native_fmu import MAP  # noqa: E402
+
+
+def one_line(capsys) -> str:
+    cap = capsys.readouterr()
+    err = cap.err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    if not have_compiler():
+        pytest.skip("needs gcc and fmpy's FMI headers")
+    return build_native_fmu("fmi2", tmp_path_factory.mktemp("native"))
+
+
+@pytest.mark.parametrize("kind, words", [
+    ("folder", "--map: is a folder; expected a map file"),
+    ("binary", "--map: not UTF-8 text (byte 0x80 at offset 128)"),
+])
+def test_a_map_that_is_a_folder_or_not_text_is_bad_input(tmp_path, capsys, kind, words):
+    map_path = tmp_path / "map.toml"
+    if kind == "folder":
+        map_path.mkdir()
+    else:
+        map_path.write_bytes(bytes(range(256)))
+    out = tmp_path / "cmp"
+    assert main(["compare", "vsi-rl-fcs", "--plant", str(tmp_path / "nowhere.fmu"), "--map", str(map_path),
+                 "--out", str(out)]) == 2
+    err = one_line(capsys)
+    assert f"{map_path}: {words}" in err, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("start, key, words", [
+    ("label = 5", "start.label", "plant.label is a String: expected a string, got 5"),
+    ('labelx = "a"', "start.labelx", "instance 'plant' has no variable 'labelx'"),
+    ('"protection.I_max" = "high"', 'start."protection.I_max"', "is a Real: expected a number"),
+])
+def test_map_start_values_are_checked_before_either_run(tmp_path, capsys, built, native, start, key, words):
+    map_path = tmp_path / "map.toml"
+    map_path.write_text(MAP + f"[start]\n{start}\n")
+    out = tmp_path / "cmp"
+    assert main(["compare", "vsi-rl-fcs", "--plant", str(native), "--map", str(map_path),
+                 "--set", "stop_time=0.02", "--out", str(out), "--no-plots"]) == 2
+    err = one_line(capsys)
+    assert f"{map_path}: {key}: " in err and words in err and "fmus[" not in err, err
+    assert not out.exists()
+
+
+def test_their_start_value_from_a_mapping_names_the_mapping(tmp_path):
+    """A scenario start value carried onto theirs by ``variables.R`` is named so."""
+    pm = pm_of(tmp_path, 'R = "load.R"\n')
+    raw = {"fmus": [{"name": "plant", "start": {"load.R": 10.0}}]}
+    ours = {"fmus": [{"name": "plant", "start": {"R": 10.0}}]}
+    e = compare.map_error(ConfigError("load.R out of range", pm.file, "fmus[0].start.load.R"), pm, raw, ours)
+    assert (e.file, e.key, str(e)) == (pm.file, "variables.R", f"{pm.file}: variables.R: load.R out of range")
+    other = ConfigError("something else", pm.file, "fmus[0].step")
+    assert compare.map_error(other, pm, raw, ours) is other
+
+
+def test_causality_messages_use_the_right_article(tmp_path, native):
+    pm = pm_of(tmp_path, 'R = "load.i[1]"\n')
+    from fmus.builder import ensure_built
+    with pytest.raises(ConfigError) as e:
+        compare.check_entries(pm, read_fmu(ensure_built("vsi_rl")[0]), read_fmu(native), str(native))
+    assert "our R is a parameter, their load.i[1] is an output" in str(e.value), str(e.value)
+
+
+def _mount(path, options):
+    import subprocess
+
+    path.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
+    if r.returncode:
+        pytest.skip(f"needs a tmpfs mount (root): {r.stderr.decode().strip()}")
+    return path
+
+
+@pytest.mark.parametrize("options", ["ro,size=100k", "size=100k"])
+def test_compare_on_a_read_only_or_full_out_is_one_line(tmp_path, capsys, built, native, options):
+    """A read-only --out is refused at the folder; a full one while our run writes (0.1 s:
+    no notice of a window longer than the run before it). Exit 1, one line naming the file."""
+    import subprocess
+
+    disk = _mount(tmp_path / "disk", options)
+    try:
+        map_path = tmp_path / "map.toml"
+        map_path.write_text(MAP)
+        out = disk / "cmp"
+        assert main(["compare", "vsi-rl-fcs", "--plant", str(native), "--map", str(map_path),
+                     "--set", "stop_time=0.1", "--out", str(out), "--no-plots"]) == 1
+        err = one_line(capsys)
+        assert ("Read-only file system" if options.startswith("ro") else "No space left on device") in err, err
+        assert str(out) in err and "environment fault" in err, err
+    finally:
+        subprocess.run(["umount", str(disk)])
