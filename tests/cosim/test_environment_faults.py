@@ -6,36 +6,32 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from cosim.cli import main
 from cosim.engine.recorder import read_csv
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for small_disk
+from small_disk import tmpfs  # noqa: E402
 
-def _mount(path, options):
-    path.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
-    if r.returncode:
-        pytest.skip(f"needs a tmpfs mount (root): {r.stderr.decode().strip()}")
-    return path
+
 
 
 @pytest.fixture(params=["1m", "300k"])
 def disk(tmp_path, request):
     """A small disk: a 0.2 s vsi-rl-fcs run writes about 1.4 MB of results.csv, in blocks of
     4096 rows (about 700 kB): 1 MB fills in the second block, 300 kB in the first."""
-    d = _mount(tmp_path / "disk", f"size={request.param}")
-    yield d
-    subprocess.run(["umount", str(d)])
+    with tmpfs(tmp_path / "disk", f"size={request.param}") as d:
+        yield d
 
 
 @pytest.fixture
 def read_only(tmp_path):
-    d = _mount(tmp_path / "ro", "ro,size=1m")
-    yield d
-    subprocess.run(["umount", str(d)])
+    with tmpfs(tmp_path / "ro", "ro,size=1m") as d:
+        yield d
 
 
 def lines(err):
@@ -71,8 +67,7 @@ def test_a_read_only_folder_is_one_line(read_only, capsys, built):
 
 
 def test_exports_on_a_full_disk_name_the_file_and_leave_no_half_export(tmp_path, capsys, built):
-    small = _mount(tmp_path / "small", "size=300k")   # less than one built FMU
-    try:
+    with tmpfs(tmp_path / "small", "size=300k") as small:   # less than one built FMU
         status = main(["export-osp", "vsi-rl-fcs", "-o", str(small / "osp")])
         err = capsys.readouterr().err.splitlines()     # no notes before the error either
         assert status == 1 and len(err) == 1 and "No space left on device" in err[0], err
@@ -82,5 +77,3 @@ def test_exports_on_a_full_disk_name_the_file_and_leave_no_half_export(tmp_path,
         err = lines(capsys.readouterr().err)
         assert status == 1 and len(err) == 1 and str(small / "s.ssp") in err[0], err
         assert sorted(p.name for p in small.iterdir()) == ["osp"]   # no s.ssp.part
-    finally:
-        subprocess.run(["umount", str(small)])

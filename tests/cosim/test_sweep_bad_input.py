@@ -15,6 +15,9 @@ from cosim import sweep
 from cosim.cli import main
 from cosim.engine.errors import ConfigError
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for small_disk
+from small_disk import tmpfs  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 TINY = "stop_time=0.02"
 
@@ -106,19 +109,12 @@ def test_model_descriptions_are_read_once_per_fmu_file(built, monkeypatch):
         sweep.check_points([sweep.Point(0, "vsi-rl-fcs", [TINY]), sweep.Point(1, "vsi-rl-fcs", ["plant.Lx=2"])])
 
 
-def _mount(path, options):
-    path.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
-    if r.returncode:
-        pytest.skip(f"needs a tmpfs mount (root): {r.stderr.decode().strip()}")
-    return path
 
 
 def test_a_full_disk_names_the_file_and_leaves_failed_json(tmp_path, built):
     """A 0.1 s point writes about 670 kB of results.csv: a 200 kB disk refuses it. The
     partial results.csv is removed, failed.json says which file and why; one line."""
-    disk = _mount(tmp_path / "disk", "size=200k")
-    try:
+    with tmpfs(tmp_path / "disk", "size=200k") as disk:
         out = disk / "o"
         r = cosim("sweep", "vsi-rl-fcs", "--grid", "Ts=1e-4", "--set", "stop_time=0.1", "--workers", "1",
                   "--out", str(out))
@@ -133,5 +129,3 @@ def test_a_full_disk_names_the_file_and_leaves_failed_json(tmp_path, built):
         assert not (point / "done.json").exists() and not (point / "results.csv").exists()
         assert not (point / "run.json").exists()  # written after results.csv: none saying ok
         assert not list(point.glob(".*.part"))
-    finally:
-        subprocess.run(["umount", str(disk)])

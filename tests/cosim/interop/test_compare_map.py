@@ -17,6 +17,7 @@ from cosim.interop import compare
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from native_fmu import build_native_fmu, have_compiler  # noqa: E402
+from small_disk import tmpfs  # noqa: E402
 
 RAW = {"fmus": [{"name": "plant", "fmu": "/nowhere/pmsm.fmu", "start": {"Ld": 1e-3, "Lq": 2e-3, "R": 0.5}}]}
 
@@ -164,24 +165,13 @@ def test_causality_messages_use_the_right_article(tmp_path, native):
     assert "our R is a parameter, their load.i[1] is an output" in str(e.value), str(e.value)
 
 
-def _mount(path, options):
-    import subprocess
-
-    path.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True)
-    if r.returncode:
-        pytest.skip(f"needs a tmpfs mount (root): {r.stderr.decode().strip()}")
-    return path
 
 
 @pytest.mark.parametrize("options", ["ro,size=100k", "size=100k"])
 def test_compare_on_a_read_only_or_full_out_is_one_line(tmp_path, capsys, built, native, options):
     """A read-only --out is refused at the folder; a full one while our run writes (0.1 s:
     no notice of a window longer than the run before it). Exit 1, one line naming the file."""
-    import subprocess
-
-    disk = _mount(tmp_path / "disk", options)
-    try:
+    with tmpfs(tmp_path / "disk", options) as disk:
         map_path = tmp_path / "map.toml"
         map_path.write_text(MAP)
         out = disk / "cmp"
@@ -190,5 +180,3 @@ def test_compare_on_a_read_only_or_full_out_is_one_line(tmp_path, capsys, built,
         err = one_line(capsys)
         assert ("Read-only file system" if options.startswith("ro") else "No space left on device") in err, err
         assert str(out) in err and "environment fault" in err, err
-    finally:
-        subprocess.run(["umount", str(disk)])
