@@ -280,6 +280,7 @@ def cmd_export_osp(args) -> int:
 
     out = out_folder(args.out, "-o")
     cfg = experiment.load(args.config, args.set)
+    cfg.limits = False   # nothing runs here: the host that runs it decides
     try:
         mds = experiment.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
         path = osp.export_osp(cfg, mds, out)
@@ -296,6 +297,7 @@ def cmd_export_ssp(args) -> int:
 
     out = out_file(args.out)
     cfg = experiment.load(args.config, args.set)
+    cfg.limits = False   # nothing runs here: `cosim run SYSTEM.ssp` checks the limits
     try:
         path = experiment.export_ssp(cfg, out, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
     finally:

@@ -82,7 +82,8 @@ def load(name: str, sets: list[str] | None = None) -> Config:
     path, scenario = locate(name)
     if path.suffix == ".ssp":  # an SSP 1.0 archive: cosim.interop.ssp maps it to the same Config
         from cosim.interop import ssp
-        return ssp.load(path, sets or [], check=check)
+        # the limits when it runs (prepare): cosim run --no-limits applies to an archive too
+        return ssp.load(path, sets or [], check=lambda c, m: check(c, m, limits=False))
     cfg = config.load_toml(path, sets, builtin=BUILTIN)
     cfg.scenario = scenario
     return cfg
@@ -169,11 +170,17 @@ def notices(cfg: Config, mds: dict) -> list[str]:
     return out
 
 
-def check(cfg: Config, mds: dict) -> None:
-    """The engine's checks (:mod:`cosim.engine.check`), then the variables the plots and the
-    figures name: they must exist, and a figure's must be recorded."""
+def check(cfg: Config, mds: dict, limits: bool | None = None) -> None:
+    """The engine's checks (:mod:`cosim.engine.check`), the run-size limits (if ``limits``,
+    default ``cfg.limits``: :func:`cosim.engine.check.check_limits`), then the variables the
+    plots and the figures name: they must exist, and a figure's must be recorded."""
     f = cfg.file
     names = engine_check.check(cfg, mds)
+    if cfg.limits if limits is None else limits:
+        try:
+            engine_check.check_limits(cfg, mds)
+        except ConfigError as e:
+            raise config.explain(e, cfg.origins) from None
     for key, ref in plot_references(cfg.raw.get("plots", {}), f):
         if not isinstance(ref, str) or "." not in ref or ref.split(".", 1)[0] not in names.vmaps:
             raise ConfigError(f"expected 'instance.variable' of a known instance, got {ref!r}", f, key)

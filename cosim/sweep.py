@@ -196,11 +196,12 @@ class _Inputs:
     sets: list[str]
     fmus: dict                   # instance -> {"builtin": name, "hash": ...} or {"path": abs, "hash": sha256}
     paths: dict                  # fmus[i] index -> absolute path of an FMU given by path
+    core: str = ""               # fmus.builder.core_hash(), read once per sweep ("" : read it now)
 
     def key(self) -> str:
         from fmus.builder import core_hash
 
-        parts = [self.name, self.text, *self.sets, core_hash(),
+        parts = [self.name, self.text, *self.sets, self.core or core_hash(),
                  *(f"{n}:{f.get('builtin') or ''}:{f['hash']}" for n, f in sorted(self.fmus.items()))]
         return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:16]
 
@@ -211,9 +212,12 @@ class _Inputs:
 
 
 def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
-    from fmus.builder import build_hash
+    """``hashes``: a memo for one sweep (the FMU files', the cores', each built-in's)."""
+    from fmus.builder import build_hash, core_hash
 
     hashes = {} if hashes is None else hashes
+    if "core" not in hashes:
+        hashes["core"] = core_hash()
     path, scenario = experiment.locate(point.config)
     if path.suffix == ".ssp":
         raise ConfigError(f"{point.config}: a sweep takes a TOML config or a scenario name, not an SSP "
@@ -222,7 +226,9 @@ def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
     fmus, paths = {}, {}
     for i, spec in enumerate(cfg.fmus):
         if spec.builtin:
-            fmus[spec.name] = {"builtin": spec.builtin, "hash": build_hash(spec.builtin)}
+            if ("build", spec.builtin) not in hashes:
+                hashes[("build", spec.builtin)] = build_hash(spec.builtin)
+            fmus[spec.name] = {"builtin": spec.builtin, "hash": hashes[("build", spec.builtin)]}
             continue
         fmu = Path(spec.path).resolve()
         if fmu not in hashes:
@@ -233,7 +239,8 @@ def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
         fmus[spec.name] = {"path": str(fmu), "hash": hashes[fmu]}
         paths[i] = fmu
     file = None if scenario and not paths else str(path.resolve())
-    return _Inputs(point.config, file, path.read_text(), scenario, list(point.sets), fmus, paths)
+    return _Inputs(point.config, file, path.read_text(), scenario, list(point.sets), fmus, paths,
+                   hashes["core"])
 
 
 def point_key(point: Point) -> str:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 from cosim.engine.errors import ConfigError
@@ -81,9 +82,19 @@ def members(z: zipfile.ZipFile, path) -> list[zipfile.ZipInfo]:
     (from the central directory alone: nothing is decompressed)."""
     infos = z.infolist()
     _caps(infos, path)
+    files = set()
     for i in infos:
         if unsafe_name(i.filename):
             raise ArchiveError(path, f"archive member {i.filename!r} points outside the archive")
+        if i.flag_bits & 0x1:
+            raise ArchiveError(path, f"archive member {i.filename!r} is encrypted")
+        if not i.is_dir():
+            files.add(PurePosixPath(i.filename.replace("\\", "/")).as_posix())
+    for name in files:   # a member that is a file and also a folder of others cannot be extracted
+        for parent in PurePosixPath(name).parents:
+            if parent.as_posix() in files:
+                raise ArchiveError(path, f"archive member {parent.as_posix()!r} is a file and a folder "
+                                         f"(of {name!r})")
     return infos
 
 
@@ -136,7 +147,8 @@ def extract(path, dest) -> Path:
                     raise
         except ArchiveError:
             raise
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, ValueError, EOFError) as e:
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, ValueError, EOFError,
+                zlib.error, RuntimeError) as e:   # zlib.error: corrupt data; RuntimeError: encrypted
             raise ArchiveError(path, f"cannot extract the archive: {e}") from None
     return dest
 

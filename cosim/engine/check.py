@@ -21,12 +21,16 @@ def type_ok(var, value) -> bool:
     """``value`` (from TOML) may be set on ``var`` (bools are not numbers here)."""
     if var.type == "Real":
         return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if var.type == "Integer":
-        return isinstance(value, int) and not isinstance(value, bool)
+    if var.type == "Integer":   # FMI 2 Integer, FMI 3 Int32: 32 bits (ctypes would wrap the rest)
+        return isinstance(value, int) and not isinstance(value, bool) and -2**31 <= value < 2**31
     return isinstance(value, _SETTABLE_TYPES.get(var.type, ()))
 
 
 _EXPECTED = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false", "String": "a string"}
+
+
+def _a(word: str) -> str:
+    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
 
 
 def value_problem(name: str, var, value) -> str:
@@ -38,8 +42,10 @@ def value_problem(name: str, var, value) -> str:
         return (f"{name} is {'an array of ' if getattr(var, 'dimensions', None) else 'a '}{typ}, which "
                 "the master cannot set (it sets Real/Float64, Integer/Int32, Boolean and String scalars)")
     if isinstance(value, float) and not math.isfinite(value):
-        return f"{name} is a {typ}: expected a finite number, got {value!r}"
-    return f"{name} is a {typ}: expected {_EXPECTED[var.type]}, got {value!r:.60}"
+        return f"{name} is {_a(typ)}: expected a finite number, got {value!r}"
+    if var.type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+        return f"{name} is {_a(typ)}: expected an integer from -2^31 to 2^31 - 1, got {value!r:.60}"
+    return f"{name} is {_a(typ)}: expected {_EXPECTED[var.type]}, got {value!r:.60}"
 
 
 class Names:
@@ -71,8 +77,6 @@ def check(cfg: Config, mds: dict) -> Names:
         _check_loops(cfg, mds, roles)
         _check_events(cfg, names)
         _check_record(cfg, names)
-        if cfg.limits:
-            check_limits(cfg, mds)
     except ConfigError as e:
         raise explain(e, cfg.origins) from None
     return names

@@ -353,7 +353,7 @@ def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origi
     for k, (typ, what) in _TOP_TYPES.items():
         if k in raw and not isinstance(raw[k], typ):
             raise ConfigError(f"expected {what}, got {raw[k]!r:.60}", file, k)
-    for k in ("connections", "events"):
+    for k in ("fmus", "connections", "events"):
         for i, x in enumerate(raw.get(k, [])):
             if not isinstance(x, dict):
                 raise ConfigError(f"expected a table, got {x!r:.60}", file, f"{k}[{i}]")

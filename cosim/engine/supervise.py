@@ -80,7 +80,11 @@ def run_master(cfg: Config, mds: dict, csv: Path, crash_log: Path, progress=None
 def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
     """The master in this process: every ending but a crash comes back as an Outcome."""
     columns, types, _ = Master(cfg, mds, None).record_plan()
-    recorder = CsvRecorder(csv, columns, types)
+    try:
+        recorder = CsvRecorder(csv, columns, types)
+    except OSError as e:   # results.csv cannot be made (a full disk, a read-only folder)
+        return Outcome("failed", {"wall_s": 0.0}, {}, [], [],
+                       {"message": f"cannot write {csv}: {e.strerror or e} (an environment fault, not the config)"})
     master = Master(cfg, mds, recorder, progress, note=note, tmp=job / "fmus")
     t0 = time.perf_counter()
     status, error, timing = "ok", None, None
@@ -105,7 +109,7 @@ def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
         except OSError as e:   # results.csv could not be written (a full disk): that is the ending
             timing = timing or {"wall_s": time.perf_counter() - t0}
             status, error = "failed", {"message": f"{e.strerror} (an environment fault, not the config)"}
-    if master.terminated is not None:
+    if master.terminated is not None and status != "failed":   # a disk that filled stays the ending
         e = master.terminated
         status, error = "terminated", {"instance": e.instance, "time_s": e.time,
                                        "reached_s": e.reached, "message": str(e)}

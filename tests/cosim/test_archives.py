@@ -316,3 +316,65 @@ def test_inspect_and_compare_check_the_archive_first(tmp_path, capsys, built, op
     line = one_line(capsys.readouterr().err)
     assert "--plant" in line and "uncompressed" in line, line
     assert opened == [] and not out.exists()
+
+
+def _rewritten(src: Path, dest: Path, edit) -> Path:
+    """``src`` copied member by member (deflated) into ``dest``, ``edit(zout)`` adding more."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            zout.writestr(item.filename, zin.read(item))
+        edit(zout)
+    return dest
+
+
+def _set_encrypted_flag(path: Path, member: str) -> None:
+    """Bit 0 of the general-purpose flags of ``member``, in its local header and in the
+    central directory (APPNOTE 4.4.4)."""
+    data = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(member)
+    data[info.header_offset + 6] |= 0x1
+    name = member.encode()
+    at = 0
+    while True:
+        at = data.index(struct.pack("<I", 0x02014B50), at)
+        n = struct.unpack_from("<H", data, at + 28)[0]
+        if data[at + 46:at + 46 + n] == name:
+            data[at + 8] |= 0x1
+            break
+        at += 4
+    path.write_bytes(bytes(data))
+    with zipfile.ZipFile(path) as z:
+        assert z.getinfo(member).flag_bits & 0x1
+
+
+def test_encrypted_and_file_and_folder_members_are_refused_before_extraction(tmp_path, capsys, built):
+    def encrypted(z):   # zipfile writes no encrypted member: the flag is set afterwards
+        z.writestr("resources/secret.bin", b"x")
+
+    def file_and_folder(z):
+        z.writestr("documentation", b"a file")
+        z.writestr("documentation/index.html", b"and a folder")
+
+    for name, edit, words in (("enc", encrypted, "'resources/secret.bin' is encrypted"),
+                              ("dup", file_and_folder, "'documentation' is a file and a folder")):
+        fmu = _rewritten(built["vsi_rl"], tmp_path / f"{name}.fmu", edit)
+        if name == "enc":
+            _set_encrypted_flag(fmu, "resources/secret.bin")
+        line = run_refused(capsys, config_for(tmp_path, fmu, name), tmp_path / f"out_{name}")
+        assert words in line and "fmus[0].fmu" in line, line
+
+
+def test_corrupt_data_in_an_ssp_is_a_config_error(tmp_path, capsys, built):
+    """Compressed bytes that do not inflate (zlib.error): one line, exit 2, not a traceback."""
+    good = experiment.export_ssp(experiment.load("vsi-rl-fcs"), tmp_path / "good.ssp")
+    data = bytearray(good.read_bytes())
+    with zipfile.ZipFile(good) as z:
+        info = z.getinfo("SystemStructure.ssd")
+    start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+    for k in range(start, start + min(64, info.compress_size)):   # the deflate stream's first bytes
+        data[k] ^= 0xFF
+    bad = tmp_path / "bad.ssp"
+    bad.write_bytes(bytes(data))
+    line = run_refused(capsys, bad, tmp_path / "out")
+    assert f"{bad}: cannot extract the archive" in line, line

@@ -175,6 +175,8 @@ MINI_CASES = [
     ("variables-cycle", {"top": '[variables]\na = "$b"\nb = "$a"', "step": '"$a"'}, "variables.a",
      ["$b is not known yet: a variable may use only the variables above it"]),
     ("variable-uses-itself", {"top": '[variables]\nTs = "$Ts * 2"'}, "variables.Ts", ["$Ts is not known yet"]),
+    ("integer-beyond-32-bits", {"fmu": "[fmus.start]\nSa = 4294967300"}, "fmus[0].start.Sa",
+     ["plant.Sa is an Integer: expected an integer from -2^31 to 2^31 - 1, got 4294967300"]),
     ("integer-of-5000-digits", {"top": "[variables]\nI = " + "9" * 5000}, None, ["cannot read: Exceeds the limit"]),
 ]
 
@@ -204,6 +206,16 @@ def test_set_errors_name_the_set(capsys, no_fmu_load):
         assert status == 2, line
         for w in words:
             assert w in line, line
+
+
+def test_an_fmus_entry_that_is_not_a_table_with_a_set():
+    from cosim.engine.config import from_dict
+    from cosim.engine.errors import ConfigError
+
+    raw = {"stop_time": 0.01, "fmus": [5, {"name": "p", "fmu": "vsi_rl", "step": 25e-6}]}
+    with pytest.raises(ConfigError, match="expected a table, got 5") as e:
+        from_dict(raw, "x.toml", ["p.R=1"], base=Path("."), builtin=["vsi_rl"])
+    assert e.value.key == "fmus[0]"
 
 
 def test_keys_have_no_leading_dot():
@@ -310,3 +322,17 @@ def test_a_refused_folder_is_one_line_even_with_notices(tmp_path, capsys, no_fmu
     (out / "mine.txt").write_text("x")
     status, err = run_cli(capsys, "vsi-rl-fcs", "--set", "stop_time=0.02", "--out", str(out))
     assert status == 2 and "holds files no run wrote (mine.txt)" in one_line(err)
+
+
+def test_the_limits_of_an_archive_are_checked_when_it_runs(tmp_path, capsys, no_fmu_load):
+    """An SSP archive of a long run exports (nothing runs) and is refused by cosim run, unless
+    --no-limits: the archive's own check at load leaves the limits to the run."""
+    path = tmp_path / "long.ssp"
+    assert main(["export-ssp", "vsi-rl-fcs", "--set", "stop_time=1e6", "-o", str(path)]) == 0
+    capsys.readouterr()
+    status, err = run_cli(capsys, str(path), "--out", str(tmp_path / "o"))
+    assert status == 2 and "FMU steps" in one_line(err)
+    cfg = experiment.load(str(path))
+    cfg.limits = False               # what --no-limits does
+    experiment.prepare(cfg)
+    experiment.release(cfg)
