@@ -236,6 +236,14 @@ def cmd_inspect(args) -> int:
     print(f"{md.modelName}  (FMI {md.fmiVersion}, {md.generationTool}, version {md.version})")
     if md.description:
         print(md.description)
+    from cosim.experiment import _build_info
+
+    build = _build_info(path) or {}
+    py = build.get("python")
+    if py:   # one of ours: the Python it embeds (fmus/loader.py)
+        print(f"embeds Python {py.get('version')}: {py.get('libpython')}, site-packages {py.get('path')}; "
+              + ("loads in a C/C++ host with nothing set" if build.get("c_host_loader")
+                 else "a C/C++ host must preload libpython"))
     rows = [("name", "causality", "type", "unit", "start", "description")]
     for v in md.modelVariables:
         rows.append((v.name, v.causality or "", v.type, v.unit or "", "" if v.start is None else str(v.start),

@@ -34,8 +34,10 @@ CORE_HASH = ""
 PACKAGE = ""
 VERSION = "0.1.0"
 
-PYTHON_NOTE = ("Built with pythonfmu: needs CPython 3 with numpy and scipy at run time; C/C++ "
-               "hosts must have libpython on the loader path (e.g. LD_PRELOAD=libpython3.x.so).")
+PYTHON_NOTE = ("Built with pythonfmu: runs CPython 3 with numpy and scipy. Built on Linux x86_64 with a "
+               "C compiler, it loads the Python it was built with in any host (resources/"
+               "fcsmpc_build.json; FCSMPC_LIBPYTHON, FCSMPC_PYTHONHOME, FCSMPC_PYTHONPATH point it "
+               "elsewhere); otherwise a C/C++ host must preload libpython.")
 
 
 class CoreSlave(Fmi2Slave):

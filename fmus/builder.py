@@ -87,9 +87,14 @@ def core_hash() -> str:
 
 
 def build_hash(name: str) -> str:
-    """Hash of one FMU: the cores plus its wrapper."""
+    """Hash of one FMU: the cores plus its wrapper, the C-host loader (:mod:`fmus.loader`)
+    and the Python it embeds."""
+    from fmus import loader
+
     wrapper = ROOT / "fmus" / f"{_module(name)}.py"
-    return hashlib.sha256((core_hash() + "\0").encode() + wrapper.read_bytes()).hexdigest()
+    extra = (loader.SOURCE.read_bytes() + Path(loader.__file__).read_bytes()
+             + json.dumps(loader.python_info(), sort_keys=True).encode())
+    return hashlib.sha256((core_hash() + "\0").encode() + wrapper.read_bytes() + extra).hexdigest()
 
 
 def _module(name: str) -> str:
@@ -163,9 +168,14 @@ def build(name: str, out: Path | None = None) -> Path:
         wrapper = ROOT / "fmus" / f"{module}.py"
         script = src_dir / f"{module}_{bhash[:8]}.py"
         script.write_text(_rewrite(wrapper.read_text(), package, wrapper))
+        from fmus import loader
+
+        no_loader = loader.why_not()
         info = src_dir / "fcsmpc_build.json"
         info.write_text(json.dumps({"name": name, "build_hash": bhash, "core_hash": chash,
-                                    "core_package": package, "version": VERSION}, indent=1))
+                                    "core_package": package, "version": VERSION,
+                                    "python": loader.python_info(), "c_host_loader": no_loader is None},
+                                   indent=1))
         fmu = pythonfmu.FmuBuilder.build_FMU(
             script, dest=tmp / "out", project_files=[src_dir / package, info],
             needsExecutionTool="false", canHandleVariableCommunicationStepSize="true",
@@ -175,6 +185,17 @@ def build(name: str, out: Path | None = None) -> Path:
         for mod in [m for m in sys.modules if m == script.stem or m.split(".")[0] == package]:
             del sys.modules[mod]
         sys.path[:] = [p for p in sys.path if p != str(src_dir)]
+        if no_loader is None:   # loadable by a C/C++ host with nothing set (fmus/loader.py)
+            with zipfile.ZipFile(fmu) as z:
+                binaries = [n for n in z.namelist()
+                            if n.startswith(f"binaries/{loader.PLATFORM}/") and n.endswith(".so")]
+            if len(binaries) != 1:
+                raise BuildError(f"{name}: expected one pythonfmu binary, found {binaries}")
+            ident = binaries[0].rsplit("/", 1)[1][:-3]
+            loader.install(Path(fmu), ident, loader.compile_loader(tmp / "loader.so"))
+        else:
+            print(f"note: {name}: built for Python hosts only ({no_loader}); a C/C++ host needs "
+                  "libpython preloaded", file=sys.stderr)
         partial = target.with_name(f".{target.name}.{os.getpid()}.part")
         shutil.copyfile(fmu, partial)
         os.replace(partial, target)

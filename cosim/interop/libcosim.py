@@ -59,8 +59,8 @@ against our master in ``tests/cosim/interop/test_libcosim.py``):
   first sample, as in ours.
 
 The pythonfmu FMUs run inside the child's own interpreter (it exports the ``Py*``
-symbols), so this interpreter needs their packages (numpy, scipy); a C/C++ host would
-need ``LD_PRELOAD`` of libpython instead.
+symbols), so this interpreter needs their packages (numpy, scipy); in a C/C++ host the
+FMUs' own loader brings the Python they were built with (fmus/loader.py).
 
 This module knows nothing of our configs: it runs a file and returns arrays.
 """

@@ -1,0 +1,158 @@
+/* The FMU binary a host loads: it makes the Python the FMU was built with available, then
+ * loads pythonfmu's binary beside it (<id>.pythonfmu.so) and forwards every FMI 2.0 call.
+ *
+ * pythonfmu's binary refers to libpython's symbols (a data symbol, _Py_NoneStruct, among
+ * them) without naming libpython as a dependency: a C/C++ host that dlopen()s it fails at
+ * relocation, and numpy's extension modules need libpython in the process's global scope
+ * while a host loads an FMU with RTLD_LOCAL. So, on the first call that needs the FMU:
+ *   - if the process has a Python already (a Python host: FMPy, libcosimpy, our master),
+ *     nothing is loaded: pythonfmu runs in that interpreter, as before;
+ *   - else libpython is dlopen()ed with RTLD_GLOBAL (FCSMPC_LIBPYTHON, else the path recorded
+ *     at build) and PYTHONPATH gets the site-packages of the interpreter that built the FMU
+ *     (FCSMPC_PYTHONPATH, else the recorded ones) in front of what it holds, and PYTHONHOME,
+ *     unless set, its prefix (FCSMPC_PYTHONHOME, else the recorded one: the standard library).
+ * What fails (no libpython there, no pythonfmu binary) is said through the host's logger in
+ * fmi2Instantiate, which returns NULL: no segfault, no silent exit.
+ *
+ * Compiled by fmus/loader.py at build time with -DLIBPYTHON="..." -DPYTHONPATH_="..."
+ * -DPYTHONHOME_="...".
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#ifndef LIBPYTHON
+#error "compile with -DLIBPYTHON=\"/path/to/libpython3.x.so\""
+#endif
+#ifndef PYTHONPATH_
+#define PYTHONPATH_ ""
+#endif
+#ifndef PYTHONHOME_
+#define PYTHONHOME_ ""
+#endif
+
+#define FORWARDED(X) \
+    X(fmi2SetDebugLogging) X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) \
+    X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) \
+    X(fmi2GetReal) X(fmi2GetInteger) X(fmi2GetBoolean) X(fmi2GetString) \
+    X(fmi2SetReal) X(fmi2SetInteger) X(fmi2SetBoolean) X(fmi2SetString) \
+    X(fmi2GetFMUstate) X(fmi2SetFMUstate) X(fmi2FreeFMUstate) X(fmi2SerializedFMUstateSize) \
+    X(fmi2SerializeFMUstate) X(fmi2DeSerializeFMUstate) X(fmi2GetDirectionalDerivative) \
+    X(fmi2SetRealInputDerivatives) X(fmi2GetRealOutputDerivatives) X(fmi2DoStep) X(fmi2CancelStep) \
+    X(fmi2GetStatus) X(fmi2GetRealStatus) X(fmi2GetIntegerStatus) X(fmi2GetBooleanStatus) \
+    X(fmi2GetStringStatus)
+
+#define POINTER(name) static name##TYPE *p_##name;
+FORWARDED(POINTER)
+
+static int loaded;            /* 1: every pointer set */
+static char why[8192];        /* what failed, for the log */
+
+static void load(void) {
+    if (loaded) return;
+    why[0] = '\0';
+    if (!dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {   /* no Python in this process yet */
+        const char *lib = getenv("FCSMPC_LIBPYTHON");
+        if (!lib || !*lib) lib = LIBPYTHON;
+        if (!dlopen(lib, RTLD_NOW | RTLD_GLOBAL)) {
+            snprintf(why, sizeof why, "cannot load the Python this FMU was built with (%s): %s; set "
+                     "FCSMPC_LIBPYTHON to a libpython of the same version, and FCSMPC_PYTHONPATH to "
+                     "site-packages holding numpy and scipy", lib, dlerror());
+            return;
+        }
+        /* the standard library of that Python: found from its prefix, not from the host's
+           executable (FCSMPC_PYTHONHOME, else the prefix recorded at build) */
+        const char *home = getenv("FCSMPC_PYTHONHOME");
+        if (!home || !*home) home = PYTHONHOME_;
+        if (*home && !getenv("PYTHONHOME")) setenv("PYTHONHOME", home, 1);
+        const char *path = getenv("FCSMPC_PYTHONPATH");
+        if (!path) path = PYTHONPATH_;
+        const char *old = getenv("PYTHONPATH");
+        if (*path) {
+            size_t n = strlen(path) + (old ? strlen(old) + 2 : 1);
+            char *value = malloc(n);
+            if (value) {
+                snprintf(value, n, "%s%s%s", path, old && *old ? ":" : "", old && *old ? old : "");
+                setenv("PYTHONPATH", value, 1);
+                free(value);
+            }
+        }
+    }
+    Dl_info self;
+    if (!dladdr((void *)&load, &self) || !self.dli_fname) {
+        snprintf(why, sizeof why, "cannot find this FMU binary's own path (dladdr)");
+        return;
+    }
+    char real[4096];
+    size_t n = strlen(self.dli_fname);
+    if (n < 3 || n + 16 > sizeof real) {
+        snprintf(why, sizeof why, "unexpected binary path %s", self.dli_fname);
+        return;
+    }
+    memcpy(real, self.dli_fname, n - 3);           /* ".../<id>.so" -> ".../<id>.pythonfmu.so" */
+    strcpy(real + n - 3, ".pythonfmu.so");
+    void *h = dlopen(real, RTLD_NOW | RTLD_LOCAL);
+    if (!h) {
+        snprintf(why, sizeof why, "cannot load pythonfmu's binary %s: %s", real, dlerror());
+        return;
+    }
+#define LOOKUP(name) \
+    if (!(p_##name = (name##TYPE *)dlsym(h, #name))) { \
+        snprintf(why, sizeof why, "%s has no %s", real, #name); return; }
+    FORWARDED(LOOKUP)
+    loaded = 1;
+}
+
+FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
+
+FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                          fmi2String resources, const fmi2CallbackFunctions *cb,
+                                          fmi2Boolean visible, fmi2Boolean logging) {
+    load();
+    if (!loaded) {
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Fatal, "logStatusFatal", "%s", why);
+        else fprintf(stderr, "%s: %s\n", name ? name : "FMU", why);
+        return NULL;
+    }
+    return p_fmi2Instantiate(name, type, guid, resources, cb, visible, logging);
+}
+
+/* every other call: only ever made on an instance, so the binary is loaded by then */
+#define CALL(name, ...) return loaded ? p_##name(__VA_ARGS__) : fmi2Error
+
+FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) { CALL(fmi2SetDebugLogging, c, on, n, cats); }
+FMI2_Export void fmi2FreeInstance(fmi2Component c) { if (loaded) p_fmi2FreeInstance(c); }
+FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_defined, fmi2Real stop) { CALL(fmi2SetupExperiment, c, tol_defined, tol, t0, stop_defined, stop); }
+FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) { CALL(fmi2EnterInitializationMode, c); }
+FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) { CALL(fmi2ExitInitializationMode, c); }
+FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) { CALL(fmi2Terminate, c); }
+FMI2_Export fmi2Status fmi2Reset(fmi2Component c) { CALL(fmi2Reset, c); }
+FMI2_Export fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) { CALL(fmi2GetReal, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { CALL(fmi2GetInteger, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { CALL(fmi2GetBoolean, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { CALL(fmi2GetString, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) { CALL(fmi2SetReal, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { CALL(fmi2SetInteger, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { CALL(fmi2SetBoolean, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { CALL(fmi2SetString, c, vr, n, v); }
+FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { CALL(fmi2GetFMUstate, c, s); }
+FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { CALL(fmi2SetFMUstate, c, s); }
+FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { CALL(fmi2FreeFMUstate, c, s); }
+FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { CALL(fmi2SerializedFMUstateSize, c, s, n); }
+FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { CALL(fmi2SerializeFMUstate, c, s, b, n); }
+FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { CALL(fmi2DeSerializeFMUstate, c, b, n, s); }
+FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) { CALL(fmi2GetDirectionalDerivative, c, u, nu, z, nz, dv, dz); }
+FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]) { CALL(fmi2SetRealInputDerivatives, c, vr, n, order, v); }
+FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]) { CALL(fmi2GetRealOutputDerivatives, c, vr, n, order, v); }
+FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) { CALL(fmi2DoStep, c, t, h, no_prior); }
+FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) { CALL(fmi2CancelStep, c); }
+FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { CALL(fmi2GetStatus, c, k, v); }
+FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) { CALL(fmi2GetRealStatus, c, k, v); }
+FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) { CALL(fmi2GetIntegerStatus, c, k, v); }
+FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) { CALL(fmi2GetBooleanStatus, c, k, v); }
+FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) { CALL(fmi2GetStringStatus, c, k, v); }
