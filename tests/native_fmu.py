@@ -179,6 +179,7 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
     for part in (kind, options_text, " ".join(CFLAGS), template):
         digest.update(part.encode() + b"\0")
     digest.update(src.read_bytes())
+    digest.update((NATIVE_DIR / "faults.h").read_bytes())   # included by both fixtures
     guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
     is_default = options == {"variable_step": True, "warn_at": None, "fail_at": None,
                              "needs_start": False}

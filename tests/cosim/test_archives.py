@@ -21,6 +21,9 @@ from cosim.cli import main
 from cosim.engine import archive
 from cosim.engine.errors import ConfigError
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for cli_output
+from cli_output import one_line  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 MIB = 1 << 20
 # 2100 MiB of zeros (more than the 2 GiB default cap) deflated to 2.2 MB: a raw deflate
@@ -72,13 +75,6 @@ def config_for(tmp_path: Path, fmu: Path, name="hostile") -> Path:
     p = tmp_path / f"{name}.toml"
     p.write_text(f'stop_time = 0.001\n[[fmus]]\nname = "plant"\nfmu = "{fmu}"\nstep = 25e-6\n')
     return p
-
-
-def one_line(err: str) -> str:
-    lines = [l for l in err.splitlines() if l.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 @pytest.fixture

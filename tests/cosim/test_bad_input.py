@@ -2,8 +2,8 @@
 naming the file and key, no traceback. A non-physical parameter fails at initialisation
 with exit status 1, naming the parameter and the accepted range."""
 from __future__ import annotations
-
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +12,9 @@ from cosim import experiment
 from cosim.cli import main
 from cosim.engine import master
 from cosim.experiment import scenario_files
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for cli_output
+from cli_output import one_line  # noqa: E402
 
 BASE = scenario_files()["vsi-rl-fcs"].read_text()
 FMU_LINE = BASE.splitlines().index('fmu = "vsi_rl"') + 1  # where the syntax case breaks the file
@@ -38,13 +41,6 @@ def write(tmp_path, text, name="bad.toml"):
     p = tmp_path / name
     p.write_text(text)
     return str(p)
-
-
-def one_line(err: str) -> str:
-    lines = [l for l in err.splitlines() if l.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 CASES = [

@@ -3,10 +3,11 @@ exit status 2 with one line naming the file and the key (or line), no traceback,
 written; a run shorter than the figures' window draws the plots it can, in `cosim run` and
 in `cosim plot` alike, and says why the others are not drawn."""
 from __future__ import annotations
-
 import json
 import re
 import shutil
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -14,6 +15,9 @@ from cosim import experiment
 from cosim.cli import main
 from cosim.engine import master
 from cosim.experiment import scenario_files
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for cli_output
+from cli_output import one_line  # noqa: E402
 
 BASE = scenario_files()["vsi-rl-fcs"].read_text()
 SHORT = "need 5 whole periods of 50 Hz (0.1 s) of record, got 0.02 s"
@@ -27,13 +31,6 @@ def no_fmu_load(monkeypatch, built):
         raise AssertionError("an FMU was loaded for a config that is invalid")
 
     monkeypatch.setattr(master, "FMU2Slave", refuse)
-
-
-def one_line(err: str) -> str:
-    lines = [l for l in err.splitlines() if l.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def setting(table: str, key: str, value: str):

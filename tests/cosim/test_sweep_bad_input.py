@@ -17,6 +17,7 @@ from cosim.engine.errors import ConfigError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/, for small_disk
 from small_disk import tmpfs  # noqa: E402
+import cli_output  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = "stop_time=0.02"
@@ -24,8 +25,7 @@ TINY = "stop_time=0.02"
 
 def one_line(capsys) -> str:
     cap = capsys.readouterr()
-    err = cap.err.strip()
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    err = cli_output.one_line(cap.err)
     assert "sweep of" not in err and cap.out == "", (cap.out, err)
     return err
 

@@ -113,22 +113,16 @@ to = "plant.Sa"
 def two_controllers(tmp_path, probes, delay_a, delay_b):
     """Two probe controllers feeding each other, with the delays given."""
     path = tmp_path / "loop.toml"
+    fmus = "".join(f"""[[fmus]]
+name = "{name}"
+fmu = "{probes['probe_ctrl']}"
+step = 0.001
+delay = {delay}
+[fmus.start]
+Ts = 0.001
+""" for name, delay in (("a", delay_a), ("b", delay_b)))
     path.write_text(f"""stop_time = 0.01
-[[fmus]]
-name = "a"
-fmu = "{probes['probe_ctrl']}"
-step = 0.001
-delay = {delay_a}
-[fmus.start]
-Ts = 0.001
-[[fmus]]
-name = "b"
-fmu = "{probes['probe_ctrl']}"
-step = 0.001
-delay = {delay_b}
-[fmus.start]
-Ts = 0.001
-[[connections]]
+{fmus}[[connections]]
 from = "a.y"
 to = "b.m"
 [[connections]]

@@ -16,6 +16,7 @@ from cosim.engine.fmi import read_fmu
 from cosim.interop import compare
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+import cli_output  # noqa: E402
 from native_fmu import build_native_fmu, have_compiler  # noqa: E402
 from small_disk import tmpfs  # noqa: E402
 
@@ -99,10 +100,7 @@ from native_fmu import MAP  # noqa: E402
 
 
 def one_line(capsys) -> str:
-    cap = capsys.readouterr()
-    err = cap.err.strip()
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    return err
+    return cli_output.one_line(capsys.readouterr().err)
 
 
 @pytest.fixture(scope="module")
