@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-from cosim.engine.errors import ConfigError, CosimError, RunEnded
+from cosim.engine.errors import ConfigError, CosimError, RunEnded, os_error_text
 
 DEFAULT_SCENARIO = "vsi-rl-fcs"
 
@@ -455,9 +455,7 @@ def main(argv=None) -> int:
         _eprint(f"cosim {args.command}: run failed: {e}")
         return 1
     except OSError as e:  # the machine refused: a full disk, a read-only or forbidden folder
-        what = e.strerror or str(e)
-        _eprint(f"cosim {args.command}: error: {what}" + (f": {e.filename}" if e.filename else "")
-                + " (an environment fault, not the config)")
+        _eprint(f"cosim {args.command}: error: {os_error_text(e)} (an environment fault, not the config)")
         return 1
     except KeyboardInterrupt:
         _eprint(f"cosim {args.command}: interrupted")

@@ -35,7 +35,7 @@ from cosim.engine import check as engine_check
 from cosim.engine import config
 from cosim.engine.config import Config
 from cosim.engine import supervise
-from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded
+from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded, os_error_text
 from cosim.engine.fmi import read_fmu
 from cosim.engine.recorder import grid_rows, read_csv
 from cosim.engine.roles import resolve
@@ -212,12 +212,6 @@ def _build_info(path: Path):
         return None
 
 
-def _os_text(e: OSError) -> str:
-    """An OSError in one line: what, and the file it concerns."""
-    text = e.strerror or str(e)
-    return f"{text}: {e.filename}" if e.filename else text
-
-
 def _clean(obj):
     """JSON-safe: non-finite floats become strings ('inf'), as strict JSON has no inf."""
     if isinstance(obj, float) and not math.isfinite(obj):
@@ -297,7 +291,7 @@ def _start_info(cfg: Config, mds: dict) -> dict:
             "build": _build_info(spec.path), "step_s": cfg.t(spec.step),
             "delay_samples": roles[spec.name].delay,
         }
-    info["record_step_s"] = cfg.t(cfg.record_step or min(s.step for s in cfg.fmus))
+    info["record_step_s"] = cfg.t(cfg.record_every)
     return info
 
 
@@ -369,7 +363,7 @@ class _Record:
 
     def __init__(self, cfg: Config, info: dict, path: Path):
         step = info["record_step_s"]
-        off_grid = cfg.stop % (cfg.record_step or min(s.step for s in cfg.fmus))
+        off_grid = cfg.stop % cfg.record_every
         grid = cfg.record_edges or info["status"] == "terminated" or bool(off_grid)
         keep = (lambda d: grid_rows(d, step)) if grid else (lambda d: d)
         plots = cfg.raw.get("plots", {})
@@ -493,7 +487,7 @@ class RunFolder:
         read-only during the run): atomically if the disk allows it, else the essentials
         written over the run.json the run began with (in place: a full disk has no room for a
         new file, but the blocks of the old one are still ours)."""
-        fault = f"{_os_text(error)} (an environment fault, not the config)"
+        fault = f"{os_error_text(error)} (an environment fault, not the config)"
         if info.get("status") == "failed" and isinstance(info.get("error"), dict):
             info["error"]["then"] = fault   # the run's own failure (the disk filling up) stays first
         else:

@@ -93,7 +93,7 @@ def estimate(cfg: Config, mds: dict) -> tuple[int, int]:
     """(FMU steps, an upper bound of the bytes of results.csv) of the run ``cfg`` asks for
     (event-aligned extra steps and edge rows not counted)."""
     steps = sum(-(-cfg.stop // spec.step) for spec in cfg.fmus)
-    rows = cfg.stop // (cfg.record_step or min(spec.step for spec in cfg.fmus)) + 1
+    rows = cfg.stop // cfg.record_every + 1
     if cfg.record is not None:
         columns = 1 + len(cfg.record)
     else:

@@ -138,6 +138,11 @@ class Config:
     def fmu(self, name: str) -> FmuSpec:
         return next(f for f in self.fmus if f.name == name)
 
+    @property
+    def record_every(self) -> int:
+        """The record grid's step, ticks: ``[record] step``, else the finest FMU step."""
+        return self.record_step or min(f.step for f in self.fmus)
+
     def t(self, ticks: int) -> float:
         return ticks * self.tick
 

@@ -68,3 +68,9 @@ class NonFinite(CosimError):
 class EnvironmentFault(CosimError):
     """The machine refused what the run needed (a full disk, a read-only or forbidden
     folder): not the config's fault, exit status 1, one line."""
+
+
+def os_error_text(e: OSError) -> str:
+    """An OSError in one line: what the machine said, and the file it concerns."""
+    text = e.strerror or str(e)
+    return f"{text}: {e.filename}" if e.filename else text

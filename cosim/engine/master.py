@@ -422,22 +422,20 @@ class Master:
         if changed and inst.feedthrough:
             self._read(inst)
 
+    def _bad_input(self, inst, name, value, typ="") -> NonFinite:
+        """The NonFinite of input ``name`` of ``inst``: the time now, the connection's source."""
+        now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
+        src = next((".".join(c.src) for c in self.cfg.connections if c.dst == (inst.name, name)), "?")
+        return NonFinite(inst.name, name, now, value, f"{typ + ' ' if typ else ''}input (from {src})")
+
     def _nonfinite_input(self, inst, values):
-        names = inst.ins["Real"][3]
-        for name, v in zip(names, values):
+        for name, v in zip(inst.ins["Real"][3], values):
             if not math.isfinite(v) and (inst.name, name) not in self.cfg.allow_nonfinite:
-                now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
-                src = next(".".join(c.src) for c in self.cfg.connections if c.dst == (inst.name, name))
-                raise NonFinite(inst.name, name, now, v, f"input (from {src})")
+                raise self._bad_input(inst, name, v)
 
     def _nonfinite_conversion(self, inst, dval, j, value):
-        for typ, batch in inst.ins.items():
-            if batch[1] is dval:
-                name = batch[3][j]
-                now = self.t_sub if self.t_sub is not None else self.cfg.t(self.t_ticks)
-                src = next(".".join(c.src) for c in self.cfg.connections if c.dst == (inst.name, name))
-                raise NonFinite(inst.name, name, now, value, f"{typ} input (from {src})")
-        raise NonFinite(inst.name, "?", self.cfg.t(self.t_ticks), value, "input")
+        typ, batch = next((typ, b) for typ, b in inst.ins.items() if b[1] is dval)
+        raise self._bad_input(inst, batch[3][j], value, typ)
 
     def _step_group(self, group, t0: float, t1: float, row_at) -> int:
         """Step the event-aligned group from t0 to t1 (s), landing on every reported edge.
@@ -566,7 +564,7 @@ class Master:
         return _Clock(
             insts=insts, order0=order0, rest=rest, group=group, events=events,
             next_event=events[0].at if events else -1,
-            rec_step=cfg.record_step or min(i.step for i in insts), stop=cfg.stop, tick=cfg.tick,
+            rec_step=cfg.record_every, stop=cfg.stop, tick=cfg.tick,
             record=record, edge_rows=record if cfg.record_edges else None, last_report=wall0,
             wall0=wall0,
             # FMUs that may step alone between grid times (see _fast_forward)
