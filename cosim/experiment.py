@@ -36,7 +36,6 @@ from cosim.engine import config
 from cosim.engine.config import Config
 from cosim.engine import supervise
 from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded, os_error_text
-from cosim.engine.fmi import read_fmu
 from cosim.engine.recorder import grid_rows, read_csv
 from cosim.engine.roles import resolve
 from fmus.builder import BUILTIN
@@ -112,10 +111,8 @@ def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
             spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir)
             if rebuilt and on_build:
                 on_build(spec.builtin, spec.path)
-        try:  # the archive first (caps, member paths: nothing read), then its binary
-            archive.check(spec.path)
-            mds[spec.name] = read_fmu(spec.path)
-            archive.check_fmu(spec.path, mds[spec.name])
+        try:
+            mds[spec.name] = archive.read_checked(spec.path)
         except ValueError as e:
             raise ConfigError(str(e), cfg.file, f"fmus[{i}].fmu") from None
     check(cfg, mds)

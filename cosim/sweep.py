@@ -135,7 +135,6 @@ def _model_descriptions(cfg, cache: dict) -> dict:
     :func:`cosim.experiment.prepare` reads them (built-in FMUs built if missing or stale,
     each archive checked), but each built-in FMU and each FMU file once per ``cache``."""
     from cosim.engine import archive
-    from cosim.engine.fmi import read_fmu
     from fmus.builder import ensure_built
 
     mds = {}
@@ -146,13 +145,10 @@ def _model_descriptions(cfg, cache: dict) -> dict:
             spec.path = cache[("builtin", spec.builtin)]
         path = Path(spec.path).resolve()
         if path not in cache:
-            try:  # the archive first (caps, member paths: nothing read), then its binary
-                archive.check(path)
-                md = read_fmu(path)
-                archive.check_fmu(path, md)
+            try:
+                cache[path] = archive.read_checked(path)
             except ValueError as e:
                 raise ConfigError(str(e), cfg.file, f"fmus[{i}].fmu") from None
-            cache[path] = md
         mds[spec.name] = cache[path]
     return mds
 

@@ -14,7 +14,7 @@ nothing extracted, when
 stops decompressing a member at its declared size and checks its CRC, so a header that
 lies about the size fails the member (a corrupt archive, not left behind); the count is a
 second guard that does not rely on zipfile. An FMU is also refused when it has no binary for this
-platform (:func:`check_fmu`: the shared library fmpy would load, ``binaries/linux64/X.so``
+platform (:func:`read_checked`: the shared library fmpy would load, ``binaries/linux64/X.so``
 for FMI 2.0, ``binaries/x86_64-linux/X.so`` for FMI 3.0), naming the platforms it has.
 
 Problems are :class:`ArchiveError` (a ValueError naming the archive, and the member where
@@ -188,12 +188,18 @@ def binary_problem(infos, path, md) -> str | None:
     return f"no binary for this platform (looked for {want}); {what}"
 
 
-def check_fmu(path, md) -> None:
-    """:func:`check` an FMU, then refuse it if it has no binary for this platform."""
+def read_checked(path):
+    """The model description of the FMU at ``path``, read after :func:`check` accepted the
+    archive (nothing of a hostile one is read), then refused if it has no binary for this
+    platform. ArchiveError (a ValueError) if not."""
+    from cosim.engine import fmi   # looked up at call time (tests count the reads)
+
     infos = check(path)
+    md = fmi.read_fmu(path)
     problem = binary_problem(infos, path, md)
     if problem:
         raise ArchiveError(path, problem)
+    return md
 
 
 def fmu_problems(path) -> tuple[list[str], bool]:

@@ -49,7 +49,6 @@ import numpy as np
 
 from cosim.engine import archive, config, convert
 from cosim.engine.errors import ConfigError
-from cosim.engine.fmi import read_fmu
 
 _KNOWN_MAP = {"instance", "step", "variables", "start"}
 _KNOWN_ENTRY = {"name", "factor", "offset", "threshold"}
@@ -379,9 +378,7 @@ def their_plant(pm: PlantMap, ours_cfg, plant: str):
     if not plant_path.is_file():
         raise ConfigError(f"FMU not found: {plant}", key="--plant")
     try:  # the archive first (caps, member paths), as for every FMU a run loads
-        archive.check(plant_path)
-        theirs_md = read_fmu(plant_path)
-        archive.check_fmu(plant_path, theirs_md)
+        theirs_md = archive.read_checked(plant_path)
     except ValueError as e:
         raise ConfigError(str(e), key="--plant") from None
     return plant_path, theirs_md
