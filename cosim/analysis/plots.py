@@ -321,7 +321,7 @@ def redraw(run_dir: Path, skipped: list[str] | None = None) -> list[Path]:
         figures.references(spec, str(path))
         check_plots(plots, str(path))
     except ConfigError as e:
-        raise ConfigError(str(e)[len(f"{e.file}: {e.key}: "):], str(path), f"config.{e.key}") from None
+        raise ConfigError(e.message, str(path), f"config.{e.key}") from None
     if not (plots.get("gates") or plots.get("panels") or (spec and (plots.get("spectra") or "current" in spec))):
         raise ConfigError("no plot to draw: the run's config has no [plots] gates, panels or spectra "
                           "and no [metrics] current", str(path), "config")

@@ -339,14 +339,18 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin=()) -> 
 
 def explain(e: ConfigError, origins: dict) -> ConfigError:
     """``e`` naming the ``--set`` its key's value came from, if it came from one."""
-    if e.key is None:
-        return e
-    best = max((k for k in origins if e.key == k or e.key.startswith((k + ".", k + "["))), key=len, default=None)
+    best = key_prefix(e.key, origins)
     if best is None:
         return e
-    where = ": ".join(x for x in (e.file, e.key) if x)
-    message = str(e)[len(where) + 2:] if where else str(e)
-    return ConfigError(f"{message} (in {e.key})", e.file, origins[best])
+    return ConfigError(f"{e.message} (in {e.key})", e.file, origins[best])
+
+
+def key_prefix(key: str | None, keys) -> str | None:
+    """The longest of ``keys`` that is ``key`` or a table or list above it (``fmus[0]`` for
+    ``fmus[0].start.R``), or None."""
+    if key is None:
+        return None
+    return max((k for k in keys if key == k or key.startswith((k + ".", k + "["))), key=len, default=None)
 
 
 def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origins: dict) -> Config:

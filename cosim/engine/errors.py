@@ -13,7 +13,7 @@ class ConfigError(CosimError):
     exit_status = 2
 
     def __init__(self, message: str, file: str | None = None, key: str | None = None):
-        self.file, self.key = file, key
+        self.file, self.key, self.message = file, key, message
         where = ": ".join(x for x in (file, key) if x)
         super().__init__(f"{where}: {message}" if where else message)
 

@@ -364,9 +364,7 @@ def map_error(e: ConfigError, pm: PlantMap, raw: dict, ours_raw: dict) -> Config
         if ours is None:
             return e
         key = f"variables.{_toml_key(ours)}"
-    where = f"{e.file}: {e.key}: "
-    text = str(e)
-    return ConfigError(text[len(where):] if text.startswith(where) else text, pm.file, key)
+    return ConfigError(e.message, pm.file, key)
 
 
 def their_plant(pm: PlantMap, ours_cfg, plant: str):

@@ -7,7 +7,7 @@ import posixpath
 import urllib.parse
 from pathlib import Path
 
-from cosim.engine.config import Config, from_dict
+from cosim.engine.config import Config, from_dict, key_prefix
 from cosim.engine.errors import ConfigError
 from cosim.engine.fmi import read_fmu
 from cosim.interop.ssp.annotation import AnnotationReader
@@ -370,10 +370,9 @@ class Reader(SsvReader, AnnotationReader):
 
     def remap(self, e: ConfigError) -> ConfigError:
         """A from_dict/check error keyed by config key -> the same, keyed by SSD element."""
-        where = ": ".join(x for x in (e.file, e.key) if x)
-        message = str(e)[len(where) + 2:] if where else str(e)
+        message = e.message
         key = e.key or ""
-        best = max((p for p in self.where if key == p or key.startswith(p + ".")), key=len, default=None)
+        best = key_prefix(key, self.where)
         if best is not None:
             rest = key[len(best):].lstrip(".")
             if best.startswith("connections[") and rest in ("from", "to"):
