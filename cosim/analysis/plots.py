@@ -116,8 +116,8 @@ def _gates(out, plots, columns, data, title):
     names = [g for g in plots["gates"] if g in col]
     if not names:
         return _unrecorded(plots["gates"])
-    if _rows(data, 2):
-        return _rows(data, 2)
+    if why := _rows(data, 2):
+        return why
     t = data[:, 0]
     window = float(plots.get("window", DEFAULT_WINDOW_S))
     shown = t >= t[-1] - window
@@ -139,8 +139,8 @@ def _panels(out, plots, columns, data, title):
     panels = [p for p in panels if p]
     if not panels:
         return _unrecorded([n for panel in plots["panels"] for n in panel])
-    if _rows(data, 2):
-        return _rows(data, 2)
+    if why := _rows(data, 2):
+        return why
     t = data[:, 0]
     t0, t1 = plots.get("span", [t[0], t[-1]])
     shown = (t >= t0) & (t <= t1)
@@ -162,8 +162,8 @@ def _spectra(out, spec, names, columns, data, title):
     if not [n for n in names if n in col]:
         return _unrecorded(names)
     names = [n for n in names if n in col]
-    if _rows(data, 4):
-        return _rows(data, 4)
+    if why := _rows(data, 4):
+        return why
     t = data[:, 0]
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
@@ -185,8 +185,8 @@ def _waveforms(out, spec, columns, data, title):
     col = {c: i for i, c in enumerate(columns)}
     if spec["current"] not in col:
         return f"{spec['current']} is not in the record"
-    if _rows(data, 4):
-        return _rows(data, 4)
+    if why := _rows(data, 4):
+        return why
     t = data[:, 0]
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
