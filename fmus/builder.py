@@ -123,7 +123,9 @@ def _vendor(dest: Path, chash: str, package: str) -> str:
     for sub in _CORE_PACKAGES + ("fmus",):
         (pkg / sub).mkdir(parents=True)
         (pkg / sub / "__init__.py").write_text("")
-    (pkg / "__init__.py").write_text(f'"""Vendored fcsmpc-cosim cores."""\nCORE_HASH = "{chash}"\n')
+    (pkg / "__init__.py").write_text(  # numpy and scipy found before any core imports them
+        f'"""Vendored fcsmpc-cosim cores."""\nCORE_HASH = "{chash}"\n\n'
+        f"from {package}.fmus._python import find_dependencies\n\nfind_dependencies()\n")
     for src in _core_files():
         text = _rewrite(src.read_text(), package, src)
         if src.name == "_slave.py":

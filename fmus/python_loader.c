@@ -12,7 +12,8 @@
  *     (FCSMPC_PYTHONPATH, else the recorded ones) in front of what it holds, and PYTHONHOME,
  *     unless set, its prefix (FCSMPC_PYTHONHOME, else the recorded one: the standard library).
  * What fails (no libpython there, no pythonfmu binary) is said through the host's logger in
- * fmi2Instantiate, which returns NULL: no segfault, no silent exit.
+ * fmi2Instantiate, which returns NULL: no segfault, no silent exit. Every call on a NULL
+ * instance returns fmi2Error.
  *
  * Compiled by fmus/loader.py at build time with -DLIBPYTHON="..." -DPYTHONPATH_="..."
  * -DPYTHONHOME_="...".
@@ -48,9 +49,12 @@
 
 #define POINTER(name) static name##TYPE *p_##name;
 FORWARDED(POINTER)
+static void (*p_finalize)(void);  /* pythonfmu's finalizePythonInterpreter */
 
 static int loaded;            /* 1: every pointer set */
 static char why[8192];        /* what failed, for the log */
+
+static void finalize_at_exit(void) { p_finalize(); }
 
 static void load(void) {
     if (loaded) return;
@@ -104,29 +108,79 @@ static void load(void) {
     if (!(p_##name = (name##TYPE *)dlsym(h, #name))) { \
         snprintf(why, sizeof why, "%s has no %s", real, #name); return; }
     FORWARDED(LOOKUP)
+    /* pythonfmu 0.7.0 at process exit: its global std::shared_ptr<PyState> is destroyed by
+       the exit handlers, then its destructor function finalizePythonInterpreter() assigns
+       to it again, a use-after-free that corrupts the heap when the binary is still loaded
+       at exit (it always is here: it is never dlclose()d; Ecos keeps FMUs loaded too). An
+       exit handler registered now, after pythonfmu's, runs before that destructor and
+       calls finalizePythonInterpreter() while the pointer is alive; afterwards it is null
+       and the second call does nothing. This binary is pinned (RTLD_NODELETE) so that the
+       handler stays valid when the host unloads it. */
+    *(void **)&p_finalize = dlsym(h, "finalizePythonInterpreter");
+    if (p_finalize && dlopen(self.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE))
+        atexit(finalize_at_exit);
     loaded = 1;
 }
 
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* The folder a resources URI names: "file:///p", "file://localhost/p" and "file:/p", with
+   every %XX decoded (pythonfmu strips "file://" and decodes %20 only). 0 if not a file URI. */
+static int uri_path(const char *uri, char *out, size_t size) {
+    const char *p;
+    if (!uri) return 0;
+    if (!strncmp(uri, "file://localhost/", 17)) p = uri + 16;
+    else if (!strncmp(uri, "file:///", 8)) p = uri + 7;
+    else if (!strncmp(uri, "file:/", 6)) p = uri + 5;
+    else return 0;
+    size_t n = 0;
+    for (; *p && n + 1 < size; p++) {
+        unsigned x;
+        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &x) == 1) { out[n++] = (char)x; p += 2; }
+        else out[n++] = *p;
+    }
+    out[n] = '\0';
+    return *p == '\0';
+}
+
+static void say(const fmi2CallbackFunctions *cb, fmi2String name, const char *text) {
+    if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Fatal, "logStatusFatal", "%s", text);
+    else fprintf(stderr, "%s: %s\n", name ? name : "FMU", text);
+}
+
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                                           fmi2String resources, const fmi2CallbackFunctions *cb,
                                           fmi2Boolean visible, fmi2Boolean logging) {
     load();
-    if (!loaded) {
-        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Fatal, "logStatusFatal", "%s", why);
-        else fprintf(stderr, "%s: %s\n", name ? name : "FMU", why);
+    if (!loaded) { say(cb, name, why); return NULL; }
+    /* pythonfmu 0.7.0 crashes (a call through NULL) when the resources folder does not hold
+       its slavemodule.txt: check first, and hand it a URI it reads right */
+    char path[4096], check[4200], uri[4200];
+    FILE *f = NULL;
+    if (uri_path(resources, path, sizeof path)) {
+        snprintf(check, sizeof check, "%s/slavemodule.txt", path);
+        f = fopen(check, "r");
+    }
+    if (!f) {
+        snprintf(why, sizeof why, "fmi2Instantiate: fmuResourceLocation %s is not this FMU's "
+                 "resources folder (a file: URI of a folder holding slavemodule.txt)",
+                 resources ? resources : "(null)");
+        say(cb, name, why);
         return NULL;
     }
-    return p_fmi2Instantiate(name, type, guid, resources, cb, visible, logging);
+    fclose(f);
+    snprintf(uri, sizeof uri, "file://%s", path);
+    return p_fmi2Instantiate(name, type, guid, uri, cb, visible, logging);
 }
 
-/* every other call: only ever made on an instance, so the binary is loaded by then */
-#define CALL(name, ...) return loaded ? p_##name(__VA_ARGS__) : fmi2Error
+/* every other call is made on an instance. A host that goes on after fmi2Instantiate
+   returned NULL (Ecos 0.7.2 calls fmi2SetupExperiment on it) gets fmi2Error, not a segfault
+   in pythonfmu's binary */
+#define CALL(name, ...) return loaded && c ? p_##name(__VA_ARGS__) : fmi2Error
 
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) { CALL(fmi2SetDebugLogging, c, on, n, cats); }
-FMI2_Export void fmi2FreeInstance(fmi2Component c) { if (loaded) p_fmi2FreeInstance(c); }
+FMI2_Export void fmi2FreeInstance(fmi2Component c) { if (loaded && c) p_fmi2FreeInstance(c); }
 FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real t0, fmi2Boolean stop_defined, fmi2Real stop) { CALL(fmi2SetupExperiment, c, tol_defined, tol, t0, stop_defined, stop); }
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) { CALL(fmi2EnterInitializationMode, c); }
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) { CALL(fmi2ExitInitializationMode, c); }

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -64,6 +65,48 @@ def test_without_the_recorded_python_instantiate_fails_and_says_why(tmp_path, bu
     assert r.returncode == 5, (r.returncode, r.stderr)          # NULL from fmi2Instantiate, no signal
     assert "cannot load the Python this FMU was built with (/nowhere/libpython3.so)" in r.stderr
     assert "FCSMPC_LIBPYTHON" in r.stderr
+    assert "fmi2SetupExperiment(NULL) -> 3" in r.stderr           # fmi2Error for a host going on
+
+
+def test_a_wrong_resources_uri_is_a_logged_null_and_later_calls_are_errors(tmp_path, built, host):
+    """pythonfmu 0.7.0 segfaults in fmi2Instantiate when the resources folder is not there;
+    the loader says so and returns NULL. The host then calls fmi2SetupExperiment on NULL, as
+    Ecos 0.7.2 does: fmi2Error (3), no signal."""
+    binary, _, guid = unpacked(built["vsi_rl"], tmp_path / "plant")
+    uri = (tmp_path / "no where").as_uri()
+    r = run_host(host, ["10", "1", binary, uri, guid])
+    assert r.returncode == 5, (r.returncode, r.stderr[-2000:])
+    assert f"fmuResourceLocation {uri} is not this FMU's resources folder" in r.stderr
+    assert "fmi2SetupExperiment(NULL) -> 3" in r.stderr
+
+
+@pytest.mark.parametrize("form", ["file:{}", "file://localhost{}", "percent-encoded"])
+def test_resources_uri_forms_hosts_pass(tmp_path, built, host, form):
+    """file:/p and file://localhost/p are file URIs too, and any character may be %-encoded
+    (pythonfmu itself reads only file:///p with %20)."""
+    binary, _, guid = unpacked(built["vsi_rl"], tmp_path / "a plant+1")
+    res = str(tmp_path / "a plant+1" / "resources")
+    uri = ("file://" + res.replace(" ", "%20").replace("+", "%2B")
+           if form == "percent-encoded" else form.format(res))
+    r = run_host(host, ["10", "1", binary, uri, guid])
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_no_memory_error_in_a_c_host_up_to_process_exit(tmp_path, built, host):
+    """pythonfmu 0.7.0's binary, still loaded at exit, assigns to its destroyed global
+    PyState pointer (a use-after-free: one Ecos run in 20 aborted with 'corrupted
+    double-linked list'); the loader finalises it first (python_loader.c)."""
+    plant = unpacked(built["vsi_rl"], tmp_path / "plant")
+    ctrl = unpacked(built["fcs_mpc"], tmp_path / "ctrl")
+    log = tmp_path / "valgrind.txt"
+    supp = HOST_C.with_name("ld_so.supp")
+    r = subprocess.run(["valgrind", "--error-exitcode=99", f"--suppressions={supp}", f"--log-file={log}",
+                        str(host), "10", "1", *plant, *ctrl], capture_output=True, text=True, timeout=600,
+                       env={"PATH": "/usr/bin:/bin"})
+    text = log.read_text()
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:], text[-4000:])
+    assert "ERROR SUMMARY: 0 errors" in text, text[-4000:]
 
 
 def test_the_build_records_the_python_it_embeds(built):

@@ -26,7 +26,7 @@ The built-in FMUs are built and every FMU path resolved as for ``cosim run``
             ssd:Connectors            model-description order; kind = the variable's causality
               ssd:Connector name=V kind="output|input|parameter"   <ssc:Real|Integer|Boolean|String/>
             ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues
-              ssv:ParameterSet version="1.0" name=INSTANCE/ssv:Parameters
+              ssv:ParameterSet version="1.0" name="default"/ssv:Parameters   (one name: Ecos applies a set by name)
                 ssv:Parameter name=V   <ssv:Real|Integer|Boolean|String value=.../>   config order
             ssd:Annotations/ssc:Annotation type="com.opensimulationplatform"
               osp:StepSizeHint value=STEP_S
@@ -79,6 +79,13 @@ fmpy 0.3.32; both checked in ``tests/cosim/interop/test_ssp.py``):
   Jacobi, without the parameter bindings (give them as ``parameter_set=``, names
   ``instance.variable``, Booleans as bools: a string "false" is set as true) and without
   transformations; its row labelled ``t`` holds the values after the step, at ``t + h``.
+
+- Ecos 0.7.2 (ecospy; ``tests/cosim/interop/test_ecos.py``): reads the step hints and the
+  parameter bindings, but applies a parameter set only when named: ``--parameterSet
+  default`` (every component's set is called ``default`` for that). Jacobi with decimation
+  like libcosim, but a decimated FMU's outputs are published after the first base step of
+  its step: a controller's gates act one base step after the sample, not at the next
+  sample. With every FMU at one step the gates and currents equal ours.
 
 Import (``cosim run system.ssp``, ``experiment.load("system.ssp")``)
 -----------------------------------------------------------------

@@ -13,6 +13,9 @@ OUR_TYPE = "org.fcsmpc-cosim"
 ANNOTATION_VERSION = 1
 FMU_MIME = "application/x-fmu-sharedlibrary"
 PARAMETER_SET_MIME = "application/x-ssp-parameter-set"
+# every component's parameter set has this name: a host that applies a set by name (Ecos:
+# ``--parameterSet``) gets every start value with one name; libcosim takes each component's own
+PARAMETER_SET_NAME = "default"
 _VALUE_TYPES = ("Real", "Integer", "Boolean", "String")
 _OUR_KEYS = {"version", "generator", "scenario", "config", "description", "tick", "align_events",
              "variables", "fmus", "connections", "events", "record", "metrics", "plots", "timeout",

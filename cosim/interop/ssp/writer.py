@@ -8,7 +8,7 @@ from pathlib import Path
 from cosim.engine.config import Config
 from cosim.engine.fmi import variable_map
 from cosim.interop.ssp.annotation import _generator, _seconds, annotation
-from cosim.interop.ssp.names import FMU_MIME, NSMAP, OSP_TYPE, OUR_TYPE
+from cosim.interop.ssp.names import FMU_MIME, NSMAP, OSP_TYPE, OUR_TYPE, PARAMETER_SET_NAME
 
 
 def _xs_double(x) -> str:
@@ -69,7 +69,7 @@ def ssd_text(cfg: Config, mds: dict, sources: dict) -> str:
         if spec.start:
             binding = sub(sub(comp, "ssd", "ParameterBindings"), "ssd", "ParameterBinding")
             pset = sub(sub(binding, "ssd", "ParameterValues"), "ssv", "ParameterSet", version="1.0",
-                       name=spec.name)
+                       name=PARAMETER_SET_NAME)
             params = sub(pset, "ssv", "Parameters")
             for n, value in spec.start.items():
                 typ = vm[n].type
