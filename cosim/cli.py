@@ -94,8 +94,25 @@ def cmd_build(args) -> int:
     def report(name, path, built):
         print(f"{'built' if built else 'up to date'}: {name:10s} {path}")
 
-    build_all(out, names, force=args.force, progress=report)
+    build_all(out, names, force=args.force, progress=report, fmi=args.fmi)
     return 0
+
+
+def _fmi_versions(text: str) -> tuple[int, ...]:
+    """``--fmi 2``, ``3`` or ``2,3``."""
+    try:
+        versions = tuple(dict.fromkeys(int(v) for v in text.split(",")))
+    except ValueError:
+        versions = ()
+    if not versions or any(v not in (2, 3) for v in versions):
+        raise argparse.ArgumentTypeError(f"expected 2, 3 or 2,3, got {text!r}")
+    return versions
+
+
+def _fmi_version(text: str) -> int:
+    if text not in ("2", "3"):
+        raise argparse.ArgumentTypeError(f"expected 2 or 3, got {text!r}")
+    return int(text)
 
 
 def cmd_list(args) -> int:
@@ -143,7 +160,8 @@ def cmd_run(args) -> int:
     progress = Progress(name)
     try:
         info = experiment.run(cfg, out, progress=progress, timeout=args.timeout, overwrite=args.overwrite,
-                              strict=args.strict, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+                              strict=args.strict, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"),
+                              fmi=args.fmi)
     finally:
         experiment.release(cfg)
     if info["status"] == "terminated":
@@ -369,6 +387,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="which FMUs (default: all)")
     p.add_argument("--out", help="output folder (default: the FMU cache cosim run uses)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--fmi", type=_fmi_versions, default=(2,), metavar="2|3|2,3",
+                   help="FMI version(s) to build: 2 (default), 3 (NAME_fmi3.fmu, pythonfmu3) or both")
     p.set_defaults(func=cmd_build)
     p = sub.add_parser("list", help="list scenarios and built-in FMUs")
     p.set_defaults(func=cmd_list)
@@ -385,6 +405,8 @@ def parser() -> argparse.ArgumentParser:
                    help="notices (undriven inputs, steps longer than the run, ...) are errors (exit 2 before the run)")
     p.add_argument("--no-limits", action="store_true",
                    help="run even beyond 1e9 FMU steps or 10 GB of results (refused by default)")
+    p.add_argument("--fmi", type=_fmi_version, default=2, metavar="2|3",
+                   help="run the built-in FMUs as FMI 2.0 (default) or FMI 3.0 builds")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("sweep", help="run a grid of co-simulations on Dask, one table of all")
     p.add_argument("config", metavar="CONFIG|SCENARIO")

@@ -101,14 +101,15 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
     return config.from_dict(raw, file, sets, base, builtin=BUILTIN)
 
 
-def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None) -> dict:
-    """Build missing/stale built-in FMUs, read every model description, validate the config."""
+def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None, fmi: int = 2) -> dict:
+    """Build missing/stale built-in FMUs (as FMI ``fmi``.0 FMUs), read every model
+    description, validate the config."""
     from fmus.builder import ensure_built
 
     mds = {}
     for i, spec in enumerate(cfg.fmus):
         if spec.builtin:
-            spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir)
+            spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir, fmi)
             if rebuilt and on_build:
                 on_build(spec.builtin, spec.path)
         try:
@@ -222,7 +223,7 @@ def _clean(obj):
 
 def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_build=None,
         plots: bool = True, timeout: float | None = None, isolate: bool = True,
-        overwrite: bool = False, strict: bool = False) -> dict:
+        overwrite: bool = False, strict: bool = False, fmi: int = 2) -> dict:
     """Run ``cfg``; write results.csv, run.json and plots into ``out``; return run.json's dict.
 
     ``run.json`` is written before the FMUs load (``status: "running"``) and ends as ``ok``,
@@ -233,13 +234,14 @@ def run(cfg: Config, out: Path, fmu_dir: Path | None = None, progress=None, on_b
     (:mod:`cosim.engine.supervise`). ``out`` is a run folder (:class:`RunFolder`).
 
     What the config leaves to chance (:func:`notices`) is printed and listed in run.json's
-    ``notices``; with ``strict`` it is a ConfigError before anything runs.
+    ``notices``; with ``strict`` it is a ConfigError before anything runs. ``fmi`` = 3
+    runs the built-in FMUs as FMI 3.0 builds (``cosim run --fmi 3``).
 
     Raises :class:`ConfigError` (before anything is written or loaded), :class:`FmuError`
     (failed), :class:`RunEnded` (crashed, timeout) or KeyboardInterrupt (interrupted),
     each after run.json says what happened.
     """
-    mds = prepare(cfg, fmu_dir, on_build)
+    mds = prepare(cfg, fmu_dir, on_build, fmi)
     before = notices(cfg, mds)
     if strict and before:
         raise ConfigError(f"--strict: {len(before)} notice(s): " + "; ".join(before), cfg.file)

@@ -1,6 +1,6 @@
 """The interface shared by the cascaded H-bridge's controller FMUs (paper 001): a helper
 of the wrappers, vendored into every FMU with the cores."""
-from pythonfmu import Integer
+from fmus._slave import Integer
 
 N_CELLS = 3
 

@@ -3,7 +3,7 @@
 A helper of the wrappers, vendored into every FMU with the cores: it binds the common
 parameters, measurements and outputs of :mod:`controllers.pmsm_mpc` controllers.
 """
-from pythonfmu import Integer
+from fmus._slave import Integer
 
 #: (name, unit, description) of the parameters every PMSM controller has
 COMMON = (

@@ -1,7 +1,13 @@
 """Base class of our FMU wrappers: binds FMI variables to a core and fixes pythonfmu's XML.
 
 This module travels inside every FMU (vendored by :mod:`fmus.builder` under the FMU's
-build-unique package), so it imports only pythonfmu and the standard library.
+build-unique package), so it imports only pythonfmu (or pythonfmu3) and the standard library.
+
+One class for FMI 2.0 and FMI 3.0: the builder writes ``FMI = "3"`` into the copy an FMI 3.0
+build carries, and the slave is then a pythonfmu3 ``Fmi3Slave`` with the same variables
+(``Real`` -> Float64, ``Integer`` -> Int32), an independent ``time`` variable and
+FMI 3.0's model structure. Wrappers name variable kinds with this module's
+:data:`Real`, :data:`Integer`, :data:`Boolean`, :data:`String`.
 
 pythonfmu 0.7.0 writes a modelDescription that ``fmpy validate`` and other tools reject:
 Integer variables without ``variability="discrete"``, outputs without ``initial`` (so an
@@ -15,8 +21,33 @@ import traceback
 from functools import partial
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+#: The FMI version of this copy: "2", or "3" (written by the builder for an FMI 3.0 build).
+FMI = "2"
+
+if FMI == "3":
+    from pythonfmu3 import Boolean as _Boolean
+    from pythonfmu3 import Float64 as _Real
+    from pythonfmu3 import Fmi3Slave as _Slave
+    from pythonfmu3 import Int32 as _Integer
+    from pythonfmu3 import String as _String
+    from pythonfmu3.enums import Fmi3Causality as Causality
+    from pythonfmu3.enums import Fmi3Initial as Initial
+    from pythonfmu3.enums import Fmi3Status as Status
+    from pythonfmu3.enums import Fmi3Variability as Variability
+else:
+    from pythonfmu import Boolean as _Boolean
+    from pythonfmu import Fmi2Slave as _Slave
+    from pythonfmu import Integer as _Integer
+    from pythonfmu import Real as _Real
+    from pythonfmu import String as _String
+    from pythonfmu.enums import Fmi2Causality as Causality
+    from pythonfmu.enums import Fmi2Initial as Initial
+    from pythonfmu.enums import Fmi2Status as Status
+    from pythonfmu.enums import Fmi2Variability as Variability
+
+#: Variable kinds, as the wrappers name them (FMI 2.0 type names).
+Real, Integer, Boolean, String = "Real", "Integer", "Boolean", "String"
+_KINDS = {Real: _Real, Integer: _Integer, Boolean: _Boolean, String: _String}
 
 #: Display of the SI units we use, as FMI ``BaseUnit`` exponents.
 _SI = {
@@ -34,14 +65,14 @@ CORE_HASH = ""
 PACKAGE = ""
 VERSION = "0.1.0"
 
-PYTHON_NOTE = ("Built with pythonfmu: runs CPython 3 with numpy and scipy. Built on Linux x86_64 with a "
-               "C compiler, it loads the Python it was built with in any host (resources/"
+PYTHON_NOTE = ("Built with pythonfmu (pythonfmu3 for FMI 3.0): runs CPython 3 with numpy and scipy. "
+               "Built on Linux x86_64 with a C compiler, it loads the Python it was built with in any host (resources/"
                "fcsmpc_build.json; FCSMPC_LIBPYTHON, FCSMPC_PYTHONHOME, FCSMPC_PYTHONPATH point it "
                "elsewhere); otherwise a C/C++ host must preload libpython.")
 
 
-class CoreSlave(Fmi2Slave):
-    """An FMI 2.0 co-simulation slave that only binds names to a numerical core.
+class CoreSlave(_Slave):
+    """An FMI 2.0 (or 3.0) co-simulation slave that only binds names to a numerical core.
 
     Subclasses create their core in ``__init__``, declare variables with :meth:`parameter`,
     :meth:`input`, :meth:`output`, and implement ``do_step``. Parameters are bound to core
@@ -56,12 +87,18 @@ class CoreSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self.version = type(self).version   # pythonfmu3 sets an instance attribute None
         self._units: dict[str, str] = {}
         self._depends: dict[str, tuple[str, ...]] = {}
         self._getters: dict[str, dict] = {}
         self._setters: dict[str, dict] = {}
         self._dirty = True
         self.core = None
+        self.time = 0.0
+        if FMI == "3":  # FMI 3.0 wants exactly one independent variable
+            self._register(_Real("time", causality=Causality.independent, variability=Variability.continuous,
+                                 description="simulation time", getter=lambda: self.time),
+                           Real, "s", settable=False)
 
     def bind(self, core):
         """Make ``core`` this slave's core, after checking it is the vendored copy.
@@ -87,10 +124,10 @@ class CoreSlave(Fmi2Slave):
             setattr(obj, attr, v)
             self._dirty = True
 
-        var = kind(name, causality=Fmi2Causality.parameter,
-                   variability=Fmi2Variability.tunable if tunable else Fmi2Variability.fixed,
-                   description=description, getter=partial(getattr, obj, attr), setter=setter)
-        self._register(var, unit)
+        var = _KINDS[kind](name, causality=Causality.parameter,
+                           variability=Variability.tunable if tunable else Variability.fixed,
+                           description=description, getter=partial(getattr, obj, attr), setter=setter)
+        self._register(var, kind, unit)
 
     def input(self, name, unit, description, start, kind=Real, on_change=None):
         """An input stored as an attribute of the slave (read it in ``do_step``).
@@ -103,17 +140,17 @@ class CoreSlave(Fmi2Slave):
             def setter(v, name=name):
                 setattr(self, name, v)
                 on_change()
-        var = kind(name, causality=Fmi2Causality.input, description=description,
-                   variability=Fmi2Variability.discrete if kind is not Real else None,
-                   getter=partial(getattr, self, name), setter=setter)
-        self._register(var, unit)
+        var = _KINDS[kind](name, causality=Causality.input, description=description,
+                           variability=Variability.discrete if kind != Real else None,
+                           getter=partial(getattr, self, name), setter=setter)
+        self._register(var, kind, unit)
 
     def output(self, name, unit, description, getter, kind=Real, depends=()):
         """An output read through ``getter``; ``depends`` lists the inputs it feeds through."""
-        var = kind(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
-                   variability=Fmi2Variability.discrete if kind is not Real else None,
-                   description=description, getter=getter)
-        self._register(var, unit)
+        var = _KINDS[kind](name, causality=Causality.output, initial=Initial.exact,
+                           variability=Variability.discrete if kind != Real else None,
+                           description=description, getter=getter)
+        self._register(var, kind, unit)
         self._depends[name] = tuple(depends)
 
     def switch_counters(self, core, n=6):
@@ -124,9 +161,10 @@ class CoreSlave(Fmi2Slave):
                 self.output(f"n_{key}_S{j + 1}", None, f"{what} of switch S{j + 1} since start",
                             lambda j=j, a=f"n_{key}": getattr(core, a)[j], kind=Integer)
 
-    def _register(self, var, unit):
+    def _register(self, var, kind, unit, settable=True):
         self.register_variable(var, nested=False)
-        kind = type(var).__name__
+        if not settable:
+            var.setter = None
         self._getters.setdefault(kind, {})[var.value_reference] = var.getter
         if var.setter is not None:
             self._setters.setdefault(kind, {})[var.value_reference] = var.setter
@@ -170,12 +208,25 @@ class CoreSlave(Fmi2Slave):
     def set_boolean(self, vrs, values):
         self._set("Boolean", vrs, values)
 
+    # FMI 3.0 names (pythonfmu3)
+    def get_float64(self, vrs):
+        return self._get("Real", vrs)
+
+    def get_int32(self, vrs):
+        return self._get("Integer", vrs)
+
+    def set_float64(self, vrs, values):
+        self._set("Real", vrs, values)
+
+    def set_int32(self, vrs, values):
+        self._set("Integer", vrs, values)
+
     # -- FMI life cycle ------------------------------------------------------------------
     def _validate_core(self):
         try:
             self.core.validate()
         except ValueError as e:
-            self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {e}", Status.error)
             raise
         self._dirty = False
 
@@ -189,8 +240,9 @@ class CoreSlave(Fmi2Slave):
             self.step(current_time, step_size)
         except Exception as e:  # the log is all a foreign host gets: make it say what failed
             self.log(f"{self.instance_name}: do_step at t={current_time!r} s failed: {e}\n"
-                     + traceback.format_exc(), Fmi2Status.error)
+                     + traceback.format_exc(), Status.error)
             return False
+        self.time = current_time + step_size
         return True
 
     def step(self, t, h):  # pragma: no cover - subclasses implement
@@ -201,6 +253,38 @@ class CoreSlave(Fmi2Slave):
         root = super().to_xml(model_options or {})
         text = getattr(type(self), "description", None) or self.description
         root.set("description", f"{text} {PYTHON_NOTE}" if text else PYTHON_NOTE)
+        if FMI == "3":
+            self._fix_fmi3(root)
+        else:
+            self._fix_fmi2(root)
+        unknown = sorted(set(self._units.values()) - set(_SI))
+        if unknown:  # a unit without a definition fails fmpy's validation: refuse to build
+            raise ValueError(f"{type(self).__name__}: units {unknown} have no entry in _SI")
+        used = sorted(set(self._units.values()))
+        if used:
+            units = Element("UnitDefinitions")
+            for u in used:
+                base = SubElement(SubElement(units, "Unit", name=u), "BaseUnit")
+                for k, e in _SI[u].items():
+                    base.set(k, str(e))
+            root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
+        return root
+
+    def _fix_fmi3(self, root):
+        """FMI 3.0: a variable is one element (``<Float64 unit=...>``); an output's
+        dependencies are value references."""
+        vrs = {}
+        for sv in root.find("ModelVariables"):
+            vrs[sv.get("name")] = sv.get("valueReference")
+            unit = self._units.get(sv.get("name"))
+            if unit and sv.tag == "Float64":
+                sv.set("unit", unit)
+        names = {v: k for k, v in vrs.items()}
+        for u in root.find("ModelStructure").findall("Output"):
+            deps = self._depends.get(names[u.get("valueReference")], ())
+            u.set("dependencies", " ".join(vrs[d] for d in deps))
+
+    def _fix_fmi2(self, root):
         index = {}
         for i, sv in enumerate(root.find("ModelVariables")):
             index[sv.get("name")] = i + 1
@@ -214,15 +298,3 @@ class CoreSlave(Fmi2Slave):
             for u in outputs:
                 deps = self._depends.get(names[int(u.get("index"))], ())
                 u.set("dependencies", " ".join(str(index[d]) for d in deps))
-        unknown = sorted(set(self._units.values()) - set(_SI))
-        if unknown:  # a unit without a definition fails fmpy's validation: refuse to build
-            raise ValueError(f"{type(self).__name__}: units {unknown} have no entry in _SI")
-        used = sorted(set(self._units.values()))
-        if used:
-            units = Element("UnitDefinitions")
-            for u in used:
-                base = SubElement(SubElement(units, "Unit", name=u), "BaseUnit")
-                for k, e in _SI[u].items():
-                    base.set(k, str(e))
-            root.insert(list(root).index(root.find("CoSimulation")) + 1, units)
-        return root

@@ -86,15 +86,34 @@ def core_hash() -> str:
     return h.hexdigest()
 
 
-def build_hash(name: str) -> str:
-    """Hash of one FMU: the cores plus its wrapper, the C-host loader (:mod:`fmus.loader`)
-    and the Python it embeds."""
+def build_hash(name: str, fmi: int = 2) -> str:
+    """Hash of one FMU: the cores plus its wrapper, the C-host loader (:mod:`fmus.loader`),
+    the Python it embeds and, for an FMI 3.0 build, pythonfmu3's version."""
     from fmus import loader
 
+    _check_fmi(fmi)
     wrapper = ROOT / "fmus" / f"{_module(name)}.py"
     extra = (loader.SOURCE.read_bytes() + Path(loader.__file__).read_bytes()
              + json.dumps(loader.python_info(), sort_keys=True).encode())
+    if fmi == 3:
+        extra += f"\0fmi 3, pythonfmu3 {_pythonfmu3().__version__}".encode()
     return hashlib.sha256((core_hash() + "\0").encode() + wrapper.read_bytes() + extra).hexdigest()
+
+
+FMI_VERSIONS = (2, 3)
+
+
+def _check_fmi(fmi) -> None:
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r}: expected 2 or 3")
+
+
+def _pythonfmu3():
+    try:
+        import pythonfmu3
+    except ImportError:
+        raise BuildError("an FMI 3.0 build needs pythonfmu3 (pip install pythonfmu3==0.3.4)") from None
+    return pythonfmu3
 
 
 def _module(name: str) -> str:
@@ -113,12 +132,12 @@ def _rewrite(text: str, package: str, origin: Path) -> str:
     return _IMPORT.sub(lambda m: f"{m.group(1)}from {package}.{m.group(2)}{m.group(3)}", text)
 
 
-def package_name(name: str) -> str:
+def package_name(name: str, fmi: int = 2) -> str:
     """The vendored package of built-in FMU ``name`` for the current sources."""
-    return f"fcsmpc_{name}_{build_hash(name)[:10]}"
+    return f"fcsmpc_{name}_{build_hash(name, fmi)[:10]}"
 
 
-def _vendor(dest: Path, chash: str, package: str) -> str:
+def _vendor(dest: Path, chash: str, package: str, fmi: int = 2) -> str:
     pkg = dest / package
     for sub in _CORE_PACKAGES + ("fmus",):
         (pkg / sub).mkdir(parents=True)
@@ -129,18 +148,20 @@ def _vendor(dest: Path, chash: str, package: str) -> str:
     for src in _core_files():
         text = _rewrite(src.read_text(), package, src)
         if src.name == "_slave.py":
-            for key, value in (("CORE_HASH", chash), ("PACKAGE", package)):
-                text, n = re.subn(rf'^{key} = ""$', f'{key} = "{value}"', text, flags=re.M)
+            for key, old, value in (("CORE_HASH", "", chash), ("PACKAGE", "", package), ("FMI", "2", str(fmi))):
+                text, n = re.subn(rf'^{key} = "{old}"$', f'{key} = "{value}"', text, flags=re.M)
                 if n != 1:
-                    raise BuildError(f"{src}: expected one line '{key} = \"\"'")
+                    raise BuildError(f"{src}: expected one line '{key} = \"{old}\"'")
         (pkg / src.relative_to(ROOT)).write_text(text)
     return package
 
 
-def fmu_file(name: str, out: Path | None = None) -> Path:
-    """Path of built-in FMU ``name`` in ``out`` (default :func:`default_dir`)."""
+def fmu_file(name: str, out: Path | None = None, fmi: int = 2) -> Path:
+    """Path of built-in FMU ``name`` in ``out`` (default :func:`default_dir`):
+    ``<name>.fmu``, ``<name>_fmi3.fmu`` for an FMI 3.0 build."""
     _module(name)
-    return Path(out or default_dir()) / f"{name}.fmu"
+    _check_fmi(fmi)
+    return Path(out or default_dir()) / (f"{name}.fmu" if fmi == 2 else f"{name}_fmi3.fmu")
 
 
 def built_hash(path: Path) -> str | None:
@@ -152,33 +173,40 @@ def built_hash(path: Path) -> str | None:
         return None
 
 
-def is_stale(name: str, path: Path) -> bool:
-    return built_hash(path) != build_hash(name)
+def is_stale(name: str, path: Path, fmi: int = 2) -> bool:
+    return built_hash(path) != build_hash(name, fmi)
 
 
-def build(name: str, out: Path | None = None) -> Path:
-    """Build built-in FMU ``name`` into ``out`` and return its path."""
+def build(name: str, out: Path | None = None, fmi: int = 2) -> Path:
+    """Build built-in FMU ``name`` (FMI ``fmi``.0) into ``out`` and return its path."""
     module = _module(name)
-    chash, bhash = core_hash(), build_hash(name)
-    target = fmu_file(name, out)
+    chash, bhash = core_hash(), build_hash(name, fmi)
+    target = fmu_file(name, out, fmi)
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="fcsmpc_build_") as tmp:
         tmp = Path(tmp)
         src_dir = tmp / "src"
         src_dir.mkdir()
-        package = _vendor(src_dir, chash, package_name(name))
+        package = _vendor(src_dir, chash, package_name(name, fmi), fmi)
         wrapper = ROOT / "fmus" / f"{module}.py"
         script = src_dir / f"{module}_{bhash[:8]}.py"
-        script.write_text(_rewrite(wrapper.read_text(), package, wrapper))
+        text = _rewrite(wrapper.read_text(), package, wrapper)
+        if fmi == 3:  # pythonfmu3's builder finds the model class by 'Fmi3Slave' among its bases
+            text, n = re.subn(r"^class (\w+)\(CoreSlave\):", r"class \1(CoreSlave, Fmi3Slave):", text, flags=re.M)
+            if n != 1:
+                raise BuildError(f"{wrapper}: expected one 'class X(CoreSlave):' line")
+            text = text.replace("\nclass ", "\nfrom pythonfmu3 import Fmi3Slave\n\n\nclass ", 1)
+        script.write_text(text)
         from fmus import loader
 
-        no_loader = loader.why_not()
+        no_loader = loader.why_not(fmi)
         info = src_dir / "fcsmpc_build.json"
         info.write_text(json.dumps({"name": name, "build_hash": bhash, "core_hash": chash,
-                                    "core_package": package, "version": VERSION,
+                                    "core_package": package, "version": VERSION, "fmi": f"{fmi}.0",
                                     "python": loader.python_info(), "c_host_loader": no_loader is None},
                                    indent=1))
-        fmu = pythonfmu.FmuBuilder.build_FMU(
+        tool = pythonfmu if fmi == 2 else _pythonfmu3()
+        fmu = tool.FmuBuilder.build_FMU(
             script, dest=tmp / "out", project_files=[src_dir / package, info],
             needsExecutionTool="false", canHandleVariableCommunicationStepSize="true",
             canBeInstantiatedOnlyOncePerProcess="false")
@@ -190,11 +218,11 @@ def build(name: str, out: Path | None = None) -> Path:
         if no_loader is None:   # loadable by a C/C++ host with nothing set (fmus/loader.py)
             with zipfile.ZipFile(fmu) as z:
                 binaries = [n for n in z.namelist()
-                            if n.startswith(f"binaries/{loader.PLATFORM}/") and n.endswith(".so")]
+                            if n.startswith(f"binaries/{loader.PLATFORMS[fmi]}/") and n.endswith(".so")]
             if len(binaries) != 1:
                 raise BuildError(f"{name}: expected one pythonfmu binary, found {binaries}")
             ident = binaries[0].rsplit("/", 1)[1][:-3]
-            loader.install(Path(fmu), ident, loader.compile_loader(tmp / "loader.so"))
+            loader.install(Path(fmu), ident, loader.compile_loader(tmp / "loader.so", fmi=fmi), fmi)
         else:
             print(f"note: {name}: built for Python hosts only ({no_loader}); a C/C++ host needs "
                   "libpython preloaded", file=sys.stderr)
@@ -204,35 +232,38 @@ def build(name: str, out: Path | None = None) -> Path:
     return target
 
 
-def ensure_built(name: str, out: Path | None = None) -> tuple[Path, bool]:
-    """Return (path, rebuilt): build ``name`` if missing or stale.
+def ensure_built(name: str, out: Path | None = None, fmi: int = 2) -> tuple[Path, bool]:
+    """Return (path, rebuilt): build ``name`` (FMI ``fmi``.0) if missing or stale.
 
     Processes sharing the folder (sweep workers) take a lock per FMU, so one builds and
     the others find it done; the write itself is atomic in any case.
     """
-    path = fmu_file(name, out)
-    if path.exists() and not is_stale(name, path):
+    path = fmu_file(name, out, fmi)
+    if path.exists() and not is_stale(name, path, fmi):
         return path, False
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path.parent / f".{path.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
-            if path.exists() and not is_stale(name, path):
+            if path.exists() and not is_stale(name, path, fmi):
                 return path, False
-            return build(name, out), True
+            return build(name, out, fmi), True
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
-def build_all(out: Path | None = None, names=None, force: bool = False, progress=None) -> list[Path]:
-    """Build the named (default all) built-in FMUs; skip up-to-date ones unless ``force``."""
+def build_all(out: Path | None = None, names=None, force: bool = False, progress=None,
+              fmi: tuple[int, ...] = (2,)) -> list[Path]:
+    """Build the named (default all) built-in FMUs, for each FMI version in ``fmi``; skip
+    up-to-date ones unless ``force``."""
     paths = []
-    for name in names or BUILTIN:
-        if force:
-            path, done = build(name, out), True
-        else:
-            path, done = ensure_built(name, out)
-        if progress:
-            progress(name, path, done)
-        paths.append(path)
+    for version in fmi:
+        for name in names or BUILTIN:
+            if force:
+                path, done = build(name, out, version), True
+            else:
+                path, done = ensure_built(name, out, version)
+            if progress:
+                progress(name, path, done)
+            paths.append(path)
     return paths

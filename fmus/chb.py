@@ -2,9 +2,7 @@
 filter to a sinusoidal grid (paper 001). Exact integration for gates held over a step."""
 from functools import partial
 
-from pythonfmu import Integer
-
-from fmus._slave import CoreSlave
+from fmus._slave import Integer, CoreSlave
 from plants.chb import Chb
 
 N_CELLS = 3  # the FMU's interface is fixed at build time (the core takes any n)

@@ -4,10 +4,9 @@ One ``do_step`` is one sample: it reads the measured currents at the step's star
 sets the gates. When the gates act (same sample or next) is the master's computation-delay
 model; ``two_step`` makes the controller compensate a one-sample delay.
 """
-from pythonfmu import Boolean, Integer
 
 from controllers.fcs_mpc import FcsMpc
-from fmus._slave import CoreSlave
+from fmus._slave import Boolean, Integer, CoreSlave
 
 
 class FcsMpcController(CoreSlave):

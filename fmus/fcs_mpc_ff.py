@@ -4,10 +4,9 @@ control of paper 002 (eq. 12-14), producing per-phase duty cycles for a PWM FMU.
 One ``do_step`` is one sample: it reads the measured currents at the step's start time and
 sets the duties, which a center-aligned PWM (:mod:`fmus.pwm`) applies over the sample.
 """
-from pythonfmu import Boolean, Integer
 
 from controllers.fcs_mpc_ff import FcsMpcFf
-from fmus._slave import CoreSlave
+from fmus._slave import Boolean, Integer, CoreSlave
 
 
 class FcsMpcFfController(CoreSlave):

@@ -12,7 +12,8 @@ naming it and the environment variables that point elsewhere (``FCSMPC_LIBPYTHON
 ``FCSMPC_PYTHONHOME``, ``FCSMPC_PYTHONPATH``).
 
 A compiler is needed at build time (gcc or cc, and fmpy's FMI headers); without one the
-FMU is pythonfmu's as it is, which Python hosts load, and the build says so.
+FMU is pythonfmu's as it is, which Python hosts load, and the build says so. FMI 3.0 builds
+(pythonfmu3) get the same loader compiled with ``-DFMI3``.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from pathlib import Path
 
 SOURCE = Path(__file__).with_name("python_loader.c")
 PLATFORM = "linux64"   # the FMI 2.0 platform folder this is built for
+PLATFORMS = {2: "linux64", 3: "x86_64-linux"}   # FMI version -> binaries/ folder
 
 
 def python_info() -> dict:
@@ -48,7 +50,7 @@ def _include_dir() -> Path | None:
     return d if (d / "fmi2Functions.h").is_file() else None
 
 
-def why_not() -> str | None:
+def why_not(fmi: int = 2) -> str | None:
     """None if the loader can be built here, else why not (for the build's note)."""
     if not sys.platform.startswith("linux") or sysconfig.get_platform() != "linux-x86_64":
         return f"the loader is built for Linux x86_64 only, not {sysconfig.get_platform()}"
@@ -56,8 +58,8 @@ def why_not() -> str | None:
         return "this Python has no shared libpython (a C host cannot embed it)"
     if _compiler() is None:
         return "no C compiler (gcc or cc) on PATH"
-    if _include_dir() is None:
-        return "fmpy's FMI 2.0 headers are missing"
+    if _include_dir() is None or not (_include_dir() / f"fmi{fmi}Functions.h").is_file():
+        return f"fmpy's FMI {fmi}.0 headers are missing"
     return None
 
 
@@ -65,10 +67,12 @@ def _c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def compile_loader(dest: Path, info: dict | None = None) -> Path:
-    """``python_loader.c`` compiled for ``info`` (default :func:`python_info`) at ``dest``."""
+def compile_loader(dest: Path, info: dict | None = None, fmi: int = 2) -> Path:
+    """``python_loader.c`` compiled for ``info`` (default :func:`python_info`) and FMI
+    ``fmi``.0 at ``dest``."""
     info = info or python_info()
     cmd = [_compiler(), "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-fvisibility=hidden",
+           *(["-DFMI3"] if fmi == 3 else []),
            f"-I{_include_dir()}", f"-DLIBPYTHON={_c_string(info['libpython'])}",
            f"-DPYTHONHOME_={_c_string(info['home'])}", f"-DPYTHONPATH_={_c_string(info['path'])}",
            str(SOURCE), "-ldl", "-o", str(dest)]
@@ -78,10 +82,10 @@ def compile_loader(dest: Path, info: dict | None = None) -> Path:
     return dest
 
 
-def install(fmu: Path, model_identifier: str, loader: Path) -> None:
+def install(fmu: Path, model_identifier: str, loader: Path, fmi: int = 2) -> None:
     """Rewrite the FMU zip ``fmu``: pythonfmu's ``<id>.so`` becomes ``<id>.pythonfmu.so`` and
     the compiled ``loader`` takes its name."""
-    binary = f"binaries/{PLATFORM}/{model_identifier}.so"
+    binary = f"binaries/{PLATFORMS[fmi]}/{model_identifier}.so"
     part = fmu.with_name(fmu.name + ".loader")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
         names = zin.namelist()

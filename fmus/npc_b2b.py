@@ -4,9 +4,8 @@ on the machine side, an RL filter to the 50 Hz grid and a split DC link (paper 0
 The converter states (-1, 0, 1 per phase: N, O, P) and the driving torque are held over
 each step; the core integrates with RK4 at an internal step of at most ``h_int``.
 """
-from pythonfmu import Boolean, Integer
 
-from fmus._slave import CoreSlave
+from fmus._slave import Boolean, Integer, CoreSlave
 from plants.npc_b2b import NpcBackToBack
 
 _OUTPUTS = (("ia_m", "A", "machine phase a current, out of the machine"),

@@ -4,10 +4,8 @@ control on an N_k-best sphere decoder, then the pair that balances the neutral p
 import math
 import time
 
-from pythonfmu import Boolean, Integer, String
-
 from controllers.npc_mpc import SequentialMpc
-from fmus._slave import CoreSlave
+from fmus._slave import Boolean, Integer, String, CoreSlave
 
 _MEAS = ("ia_m", "ib_m", "ic_m", "theta_e", "omega_m", "ia_g", "ib_g", "ic_g",
          "v_ga", "v_gb", "v_gc", "Vdc1", "Vdc2", "Te_ref")

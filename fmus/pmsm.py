@@ -5,9 +5,7 @@ with RK4 at an internal step of at most ``h_int``.
 """
 from functools import partial
 
-from pythonfmu import Boolean, Integer
-
-from fmus._slave import CoreSlave
+from fmus._slave import Boolean, Integer, CoreSlave
 from plants.pmsm import Pmsm
 
 

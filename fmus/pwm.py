@@ -7,10 +7,9 @@ period's gates are known only once its duties are: a master that sets the duties
 ``t_k`` and then reads the outputs gets the new period's first edge. Between sample
 instants a change of the duty inputs waits for the next instant.
 """
-from pythonfmu import Integer
 
 from controllers.pwm import EDGE_REL, CenterAlignedPwm
-from fmus._slave import CoreSlave
+from fmus._slave import Integer, CoreSlave
 
 
 class CenterAlignedPwmFmu(CoreSlave):

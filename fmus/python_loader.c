@@ -1,5 +1,6 @@
 /* The FMU binary a host loads: it makes the Python the FMU was built with available, then
- * loads pythonfmu's binary beside it (<id>.pythonfmu.so) and forwards every FMI 2.0 call.
+ * loads pythonfmu's binary beside it (<id>.pythonfmu.so) and forwards every FMI 2.0 call
+ * (compiled with -DFMI3: pythonfmu3's binary and every FMI 3.0 call).
  *
  * pythonfmu's binary refers to libpython's symbols (a data symbol, _Py_NoneStruct, among
  * them) without naming libpython as a dependency: a C/C++ host that dlopen()s it fails at
@@ -16,7 +17,7 @@
  * instance returns fmi2Error.
  *
  * Compiled by fmus/loader.py at build time with -DLIBPYTHON="..." -DPYTHONPATH_="..."
- * -DPYTHONHOME_="...".
+ * -DPYTHONHOME_="..." (and -DFMI3 for an FMI 3.0 FMU).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -24,7 +25,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifdef FMI3
+#include "fmi3Functions.h"
+#else
 #include "fmi2Functions.h"
+#endif
 
 #ifndef LIBPYTHON
 #error "compile with -DLIBPYTHON=\"/path/to/libpython3.x.so\""
@@ -36,6 +41,45 @@
 #define PYTHONHOME_ ""
 #endif
 
+#ifdef FMI3
+/* FMI 3.0: every function but fmi3GetVersion and the fmi3Instantiate* ones takes the
+   instance first. Each is a trampoline: a NULL instance (a host going on after a failed
+   instantiate) returns fmi3Error, else it jumps to pythonfmu3's function with the caller's
+   registers and stack untouched (x86_64 System V), so no signature is repeated here. */
+#define TRAMPOLINED(X) \
+    X(fmi3SetDebugLogging) X(fmi3FreeInstance) X(fmi3EnterInitializationMode) \
+    X(fmi3ExitInitializationMode) X(fmi3EnterEventMode) X(fmi3Terminate) X(fmi3Reset) \
+    X(fmi3GetFloat32) X(fmi3GetFloat64) X(fmi3GetInt8) X(fmi3GetUInt8) X(fmi3GetInt16) \
+    X(fmi3GetUInt16) X(fmi3GetInt32) X(fmi3GetUInt32) X(fmi3GetInt64) X(fmi3GetUInt64) \
+    X(fmi3GetBoolean) X(fmi3GetString) X(fmi3GetBinary) X(fmi3GetClock) X(fmi3SetFloat32) \
+    X(fmi3SetFloat64) X(fmi3SetInt8) X(fmi3SetUInt8) X(fmi3SetInt16) X(fmi3SetUInt16) \
+    X(fmi3SetInt32) X(fmi3SetUInt32) X(fmi3SetInt64) X(fmi3SetUInt64) X(fmi3SetBoolean) \
+    X(fmi3SetString) X(fmi3SetBinary) X(fmi3SetClock) X(fmi3GetNumberOfVariableDependencies) \
+    X(fmi3GetVariableDependencies) X(fmi3GetFMUState) X(fmi3SetFMUState) X(fmi3FreeFMUState) \
+    X(fmi3SerializedFMUStateSize) X(fmi3SerializeFMUState) X(fmi3DeserializeFMUState) \
+    X(fmi3GetDirectionalDerivative) X(fmi3GetAdjointDerivative) X(fmi3EnterConfigurationMode) \
+    X(fmi3ExitConfigurationMode) X(fmi3GetIntervalDecimal) X(fmi3GetIntervalFraction) \
+    X(fmi3GetShiftDecimal) X(fmi3GetShiftFraction) X(fmi3SetIntervalDecimal) \
+    X(fmi3SetIntervalFraction) X(fmi3SetShiftDecimal) X(fmi3SetShiftFraction) \
+    X(fmi3EvaluateDiscreteStates) X(fmi3UpdateDiscreteStates) X(fmi3EnterContinuousTimeMode) \
+    X(fmi3CompletedIntegratorStep) X(fmi3SetTime) X(fmi3SetContinuousStates) \
+    X(fmi3GetContinuousStateDerivatives) X(fmi3GetEventIndicators) X(fmi3GetContinuousStates) \
+    X(fmi3GetNominalsOfContinuousStates) X(fmi3GetNumberOfEventIndicators) \
+    X(fmi3GetNumberOfContinuousStates) X(fmi3EnterStepMode) X(fmi3GetOutputDerivatives) \
+    X(fmi3DoStep) X(fmi3ActivateModelPartition)
+
+__attribute__((visibility("hidden"), used)) int fcsmpc_error(void) { return fmi3Error; }
+
+#define POINTER(name) __attribute__((visibility("hidden"))) void *p_##name = (void *)fcsmpc_error;
+TRAMPOLINED(POINTER)
+static fmi3InstantiateCoSimulationTYPE *p_fmi3InstantiateCoSimulation;
+#define LOOKUP_ALL LOOKUP(fmi3InstantiateCoSimulation) TRAMPOLINED(LOOKUP)
+
+#define TRAMPOLINE(name) __asm__( \
+    ".text\n.globl " #name "\n.type " #name ", @function\n" #name ":\n" \
+    "\ttest %rdi, %rdi\n\tjz fcsmpc_error\n\tjmp *p_" #name "(%rip)\n.size " #name ", .-" #name "\n");
+TRAMPOLINED(TRAMPOLINE)
+#else
 #define FORWARDED(X) \
     X(fmi2SetDebugLogging) X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) \
     X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) \
@@ -49,6 +93,9 @@
 
 #define POINTER(name) static name##TYPE *p_##name;
 FORWARDED(POINTER)
+#define LOOKUP_ALL FORWARDED(LOOKUP)
+#endif
+
 static void (*p_finalize)(void);  /* pythonfmu's finalizePythonInterpreter */
 
 static int loaded;            /* 1: every pointer set */
@@ -104,10 +151,11 @@ static void load(void) {
         snprintf(why, sizeof why, "cannot load pythonfmu's binary %s: %s", real, dlerror());
         return;
     }
-#define LOOKUP(name) \
-    if (!(p_##name = (name##TYPE *)dlsym(h, #name))) { \
-        snprintf(why, sizeof why, "%s has no %s", real, #name); return; }
-    FORWARDED(LOOKUP)
+#define LOOKUP(name) { \
+        void *f = dlsym(h, #name); \
+        if (!f) { snprintf(why, sizeof why, "%s has no %s", real, #name); return; } \
+        *(void **)&p_##name = f; }
+    LOOKUP_ALL
     /* pythonfmu 0.7.0 at process exit: its global std::shared_ptr<PyState> is destroyed by
        the exit handlers, then its destructor function finalizePythonInterpreter() assigns
        to it again, a use-after-free that corrupts the heap when the binary is still loaded
@@ -122,6 +170,55 @@ static void load(void) {
     loaded = 1;
 }
 
+#ifdef FMI3
+FMI3_Export const char *fmi3GetVersion(void) { return fmi3Version; }
+
+static void say(fmi3LogMessageCallback log, fmi3InstanceEnvironment env, const char *text) {
+    if (log) log(env, fmi3Fatal, "logStatusFatal", text);
+    else fprintf(stderr, "FMU: %s\n", text);
+}
+
+FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
+    fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible, fmi3Boolean logging,
+    fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[], size_t n_required,
+    fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {
+    load();
+    if (!loaded) { say(log, env, why); return NULL; }
+    /* pythonfmu3, like pythonfmu, would crash on a folder without its slavemodule.txt */
+    char check[4200];
+    size_t n = resources ? strlen(resources) : 0;
+    snprintf(check, sizeof check, "%s%sslavemodule.txt", resources ? resources : "",
+             n && resources[n - 1] != '/' ? "/" : "");
+    FILE *f = resources ? fopen(check, "r") : NULL;
+    if (!f) {
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation: resourcePath %s is not this FMU's "
+                 "resources folder (a folder holding slavemodule.txt)", resources ? resources : "(null)");
+        say(log, env, why);
+        return NULL;
+    }
+    fclose(f);
+    return p_fmi3InstantiateCoSimulation(name, token, resources, visible, logging, event_mode, early_return,
+                                         required, n_required, env, log, update);
+}
+
+/* the model description offers co-simulation only */
+FMI3_Export fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String resources,
+    fmi3Boolean visible, fmi3Boolean logging, fmi3InstanceEnvironment env, fmi3LogMessageCallback log) {
+    (void)name; (void)token; (void)resources; (void)visible; (void)logging;
+    say(log, env, "this FMU is co-simulation only (no model exchange)");
+    return NULL;
+}
+
+FMI3_Export fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token,
+    fmi3String resources, fmi3Boolean visible, fmi3Boolean logging, fmi3InstanceEnvironment env,
+    fmi3LogMessageCallback log, fmi3ClockUpdateCallback clock_update, fmi3LockPreemptionCallback lock,
+    fmi3UnlockPreemptionCallback unlock) {
+    (void)name; (void)token; (void)resources; (void)visible; (void)logging; (void)clock_update;
+    (void)lock; (void)unlock;
+    say(log, env, "this FMU is co-simulation only (no scheduled execution)");
+    return NULL;
+}
+#else
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -210,3 +307,4 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k
 FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) { CALL(fmi2GetIntegerStatus, c, k, v); }
 FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) { CALL(fmi2GetBooleanStatus, c, k, v); }
 FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) { CALL(fmi2GetStringStatus, c, k, v); }
+#endif

@@ -1,10 +1,9 @@
 """FMU wrapper of :class:`controllers.pmsm_mpc.SwitchedDmpc`: CDMPC in transients, PPC in
 steady state, chosen by a hysteresis on the speed criterion (paper 000, eq. 17-18)."""
-from pythonfmu import Integer
 
 from controllers.pmsm_mpc import SwitchedDmpc
 from fmus._pmsm_ctrl import bind_pmsm_controller, step_pmsm_controller
-from fmus._slave import CoreSlave
+from fmus._slave import Integer, CoreSlave
 
 
 class SwitchedDmpcController(CoreSlave):

@@ -6,9 +6,7 @@ during the step just completed (exact means over the step).
 """
 from functools import partial
 
-from pythonfmu import Integer
-
-from fmus._slave import CoreSlave
+from fmus._slave import Integer, CoreSlave
 from plants.vsi_rl import VsiRl
 
 
