@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from cosim import sweep  # noqa: E402
+from cosim import sweeps as sweep  # noqa: E402
 from cosim.papers import reproduce
 
 

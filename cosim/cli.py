@@ -148,22 +148,27 @@ def print_metrics(metrics: dict, stream=None) -> None:
         print(f"note: {k} n/a: {why}", file=stream)
 
 
-def cmd_run(args) -> int:
+def _load(target: str, sets: list[str]):
+    """``experiment.load``, each unit conversion of a ``--set`` said once on stderr."""
     from cosim import experiment
+
+    cfg = experiment.load(target, sets)
+    for line in cfg.echo:
+        _eprint(line)
+    return cfg
+
+
+def cmd_run(args) -> int:
+    from cosim import api
 
     target = args.config or DEFAULT_SCENARIO
     out = out_folder(args.out) if args.out is not None else None
-    cfg = experiment.load(target, args.set)
+    cfg = _load(target, args.set)
     cfg.limits = not args.no_limits
     name = cfg.scenario or Path(cfg.file).stem
     out = out or out_folder(str(Path("runs") / name))
-    progress = Progress(name)
-    try:
-        info = experiment.run(cfg, out, progress=progress, timeout=args.timeout, overwrite=args.overwrite,
-                              strict=args.strict, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"),
-                              fmi=args.fmi)
-    finally:
-        experiment.release(cfg)
+    info = api.run(cfg, out, progress=Progress(name), timeout=args.timeout, overwrite=args.overwrite,
+                   strict=args.strict, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"), fmi=args.fmi).info
     if info["status"] == "terminated":
         _eprint(f"note: {info['terminated']['message']}: the run ends there (terminated)")
     m = info["metrics"]
@@ -176,7 +181,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from cosim import sweep
+    from cosim import sweeps as sweep
 
     if not args.grid and not args.zip:
         raise ConfigError("expected at least one --grid or --zip axis", key="--grid")
@@ -202,6 +207,25 @@ def config_name(target: str) -> str:
 
     path, scenario = experiment.locate(target)
     return scenario or path.stem
+
+
+#: the papers `cosim reproduce` knows (cosim.papers.reproduce.PAPERS; a test keeps them equal)
+PAPERS = {"000": "PMSM drive, switched DMPC (Fig. 5-7)", "001": "grid-tied cascaded H-bridge, hybrid FCS-MPC",
+          "002": "two-level VSI with RL load, classical and fixed-frequency FCS-MPC (Tables II, III)",
+          "003": "3L-NPC back-to-back PMSG, sphere decoder"}
+PAPER_HELP = "; ".join(f"{k} ({v})" for k, v in PAPERS.items())
+
+
+def cmd_show(args) -> int:
+    from cosim import experiment
+    from cosim.show import render
+
+    cfg = _load(args.config or DEFAULT_SCENARIO, args.set)
+    try:
+        sys.stdout.write(render(cfg, experiment.config_files(cfg)))
+    finally:
+        experiment.release(cfg)
+    return 0
 
 
 def cmd_reproduce(args) -> int:
@@ -262,13 +286,13 @@ def cmd_inspect(args) -> int:
         print(f"embeds Python {py.get('version')}: {py.get('libpython')}, site-packages {py.get('path')}; "
               + ("loads in a C/C++ host with nothing set" if build.get("c_host_loader")
                  else "a C/C++ host must preload libpython"))
-    rows = [("name", "causality", "type", "unit", "start", "description")]
+    rows = [("name", "causality", "variability", "type", "unit", "start", "description")]
     for v in md.modelVariables:
-        rows.append((v.name, v.causality or "", v.type, v.unit or "", "" if v.start is None else str(v.start),
-                     v.description or ""))
-    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+        rows.append((v.name, v.causality or "", v.variability or "", v.type, v.unit or "",
+                     "" if v.start is None else str(v.start), v.description or ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(6)]
     for j, r in enumerate(rows):
-        print("  ".join(f"{c:{w}s}" for c, w in zip(r[:5], widths)) + "  " + r[5])
+        print("  ".join(f"{c:{w}s}" for c, w in zip(r[:6], widths)) + "  " + r[6])
         if j == 0:
             print("  ".join("-" * w for w in widths) + "  " + "-" * 11)
     return 0
@@ -305,7 +329,7 @@ def cmd_export_osp(args) -> int:
     from cosim.interop import osp
 
     out = out_folder(args.out, "-o")
-    cfg = experiment.load(args.config, args.set)
+    cfg = _load(args.config, args.set)
     cfg.limits = False   # nothing runs here: the host that runs it decides
     try:
         mds = experiment.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
@@ -322,7 +346,7 @@ def cmd_export_ssp(args) -> int:
     from cosim import experiment
 
     out = out_file(args.out)
-    cfg = experiment.load(args.config, args.set)
+    cfg = _load(args.config, args.set)
     cfg.limits = False   # nothing runs here: `cosim run SYSTEM.ssp` checks the limits
     try:
         path = experiment.export_ssp(cfg, out, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
@@ -334,9 +358,7 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from fmpy.validation import validate_fmu
-
-    from cosim.engine.archive import fmu_problems
+    from cosim import api
 
     worst = 0
     for arg in args.fmus:
@@ -346,8 +368,7 @@ def cmd_validate(args) -> int:
             worst = 2
             continue
         try:  # fmpy checks the XML; the archive (caps, member paths, a binary here) is ours
-            problems, readable = fmu_problems(p)
-            problems += validate_fmu(str(p)) if readable else []
+            problems = api.validate(p)
         except Exception as e:
             _eprint(f"cosim validate: {arg}: not an FMU ({e})")
             worst = 2
@@ -381,7 +402,10 @@ def _wall_seconds(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
+    from cosim import __version__
+
     ap = _Parser(prog="cosim", description="FCS-MPC co-simulation: build FMUs, run experiments.")
+    ap.add_argument("--version", action="version", version=f"cosim (fcsmpc-cosim) {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("build", help="build the built-in FMUs")
     p.add_argument("names", nargs="*", help="which FMUs (default: all)")
@@ -392,6 +416,12 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_build)
     p = sub.add_parser("list", help="list scenarios and built-in FMUs")
     p.set_defaults(func=cmd_list)
+    p = sub.add_parser("show", help="a scenario's or config's variables (values, units, comments), instances, "
+                       "connections, events, record, figures and plots")
+    p.add_argument("config", nargs="?", help=f"scenario name, CONFIG.toml or SYSTEM.ssp (default {DEFAULT_SCENARIO})")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="as for run: show the config with these overrides")
+    p.set_defaults(func=cmd_show)
     p = sub.add_parser("run", help="run a scenario or a config file")
     p.add_argument("config", nargs="?", help=f"scenario name, CONFIG.toml or SYSTEM.ssp (default {DEFAULT_SCENARIO})")
     p.add_argument("--out", help="results folder (default runs/NAME)")
@@ -423,7 +453,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", action="store_true", help="draw each point's plots too")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("reproduce", help="run a paper's cases and print our table beside the paper's")
-    p.add_argument("paper", help="paper key: 002")
+    p.add_argument("paper", help=f"paper key: {PAPER_HELP}")
     p.add_argument("--out", help="output folder (default runs/reproduce-PAPER)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")

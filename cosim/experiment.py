@@ -36,6 +36,7 @@ from cosim.engine import config
 from cosim.engine.config import Config
 from cosim.engine import supervise
 from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded, os_error_text
+from cosim.engine.fmi import variable_map
 from cosim.engine.recorder import grid_rows, read_csv
 from cosim.engine.roles import resolve
 from fmus.builder import BUILTIN
@@ -83,9 +84,29 @@ def load(name: str, sets: list[str] | None = None) -> Config:
         from cosim.interop import ssp
         # the limits when it runs (prepare): cosim run --no-limits applies to an archive too
         return ssp.load(path, sets or [], check=lambda c, m: check(c, m, limits=False))
-    cfg = config.load_toml(path, sets, builtin=BUILTIN)
+    cfg = config.load_toml(path, sets, builtin=BUILTIN, resolve=extended)
     cfg.scenario = scenario
     return cfg
+
+
+def extended(name: str, file: str) -> Path:
+    """What ``extends = NAME`` in ``file`` names: a config path relative to ``file``, else a
+    scenario."""
+    p = Path(file).parent / name
+    if p.suffix == ".toml" or "/" in name:
+        if not p.is_file():
+            raise ConfigError(f"config file not found: {p}", file, "extends")
+        return p
+    f = scenario_files().get(name)
+    if f is None:
+        raise ConfigError(f"unknown scenario {name!r}; built-in scenarios: {', '.join(list_scenarios())}",
+                          file, "extends")
+    return f
+
+
+def config_files(cfg: Config) -> list[Path]:
+    """The files a config was read from, extended ones first."""
+    return list(getattr(cfg, "files", None) or [Path(cfg.file)])
 
 
 def release(cfg: Config) -> None:
@@ -316,9 +337,27 @@ def _ending(info: dict, outcome, cfg: Config, mds: dict, folder: "RunFolder") ->
         else:
             crash.unlink()
     info["status"] = outcome.status
+    info["units"] = column_units(folder.path / "results.csv", mds)
     info["metrics"] = {}
     if outcome.error is not None:
         info["error" if outcome.status != "terminated" else "terminated"] = outcome.error
+
+
+def column_units(results: Path, mds: dict) -> dict:
+    """``results.csv``'s columns -> their units, from the model descriptions ("s" for time,
+    "" where a variable declares none); {} if the file has no header yet."""
+    try:
+        with open(results, encoding="utf-8") as f:
+            header = f.readline().rstrip("\n")
+    except OSError:
+        return {}
+    units = {}
+    for col in header.split(",") if header else []:
+        inst, _, var = col.partition(".")
+        v = variable_map(mds[inst]).get(var) if inst in mds else None
+        unit = (v.unit or getattr(v.declaredType, "unit", None)) if v is not None else None
+        units[col] = "s" if col == "time" else (unit or "")
+    return units
 
 
 def _figures_and_plots(info: dict, cfg: Config, folder: "RunFolder", plots: bool) -> None:

@@ -11,7 +11,10 @@ A config (one file per experiment; the built-in scenarios are examples)::
                                  # the first non-finite value read or connected stops the run)
 
     [variables]                  # scenario variables, overridable with --set NAME=VALUE
-    Ts = 100e-6
+    Ts = 100e-6                  # the comment is what `cosim show` prints beside it
+
+    [units]                      # a variable's unit: shown, and --set Ts=100us is 100e-6
+    Ts = "s"                     # (cosim.engine.units: s, Hz, A, V, Ohm, H, rad/s, ...)
 
     [[fmus]]
     name = "plant"               # instance name (no dots)
@@ -68,10 +71,11 @@ from pathlib import Path
 
 from cosim.engine.errors import ConfigError
 from cosim.engine.roles import ROLES
+from cosim.engine.units import UNITS, convert, split
 
 DEFAULT_TICK = 1e-9
 _KNOWN_TOP = {"description", "stop_time", "tick", "align_events", "timeout", "allow_nonfinite",
-              "variables", "fmus", "connections", "events", "record", "metrics", "plots"}
+              "variables", "units", "fmus", "connections", "events", "record", "metrics", "plots"}
 _KNOWN_FMU = {"name", "fmu", "step", "delay", "start", "role", "event_output", "compensation"}
 _KNOWN_CONNECTION = {"from", "to", "factor", "offset", "threshold"}
 
@@ -134,6 +138,9 @@ class Config:
     allow_nonfinite: frozenset = frozenset()   # (instance, variable) that may be NaN/inf
     origins: dict = field(default_factory=dict)  # config key -> the --set its value came from
     limits: bool = True          # refuse runs beyond cosim.engine.check's LIMITS (--no-limits)
+    units: dict = field(default_factory=dict)    # scenario variable -> its unit ([units])
+    files: list = field(default_factory=list)    # the config files read, extended ones first
+    echo: list = field(default_factory=list)     # "--set Ts=300us: Ts = 0.0003 s", once each
 
     def fmu(self, name: str) -> FmuSpec:
         return next(f for f in self.fmus if f.name == name)
@@ -294,15 +301,12 @@ def _split(ref, file: str, key: str) -> tuple[str, str]:
 
 
 # -- loading -----------------------------------------------------------------------------
-def load_toml(path: Path, sets: list[str] | None = None, builtin=()) -> Config:
-    """Read and validate a TOML config file; apply ``--set`` overrides. An ``fmu`` named in
-    ``builtin`` is a built-in FMU (``FmuSpec.builtin``, its path found later by whoever
-    builds it); any other is a path relative to the file."""
+def _read_toml(path: Path) -> dict:
     file = str(path)
     if Path(path).is_dir():
         raise ConfigError("a folder, not a config file", file)
     try:
-        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"TOML syntax error: {e}", file) from None
     except UnicodeDecodeError as e:
@@ -312,13 +316,97 @@ def load_toml(path: Path, sets: list[str] | None = None, builtin=()) -> Config:
         raise ConfigError(f"cannot read: {e}", file) from None
     except OSError as e:
         raise ConfigError(f"cannot read: {e.strerror or e}", file) from None
-    return from_dict(raw, file, sets or [], base=Path(path).parent, builtin=builtin)
+
+
+def _deep(base: dict, child: dict) -> dict:
+    out = dict(base)
+    for k, v in child.items():
+        out[k] = _deep(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def merge(base: dict, child: dict, file: str) -> dict:
+    """``child`` over the config it extends: tables (variables, units, record, metrics,
+    plots, an instance's start values) merged key by key, ``[[fmus]]`` merged by ``name``
+    (a new name is a new instance), ``[[connections]]`` added to the base's, ``[[events]]``
+    and ``allow_nonfinite`` replaced, any other key replaced."""
+    out = copy.deepcopy(base)
+    for k, v in child.items():
+        if k == "extends":
+            continue
+        if k == "fmus" and isinstance(v, list) and isinstance(out.get("fmus"), list):
+            names = [f.get("name") if isinstance(f, dict) else None for f in out["fmus"]]
+            for i, f in enumerate(v):
+                if not isinstance(f, dict) or not isinstance(f.get("name"), str):
+                    raise ConfigError("expected a table with a name (an instance of the extended config, or a "
+                                      "new one)", file, f"fmus[{i}]")
+                if f["name"] in names:
+                    j = names.index(f["name"])
+                    out["fmus"][j] = _deep(out["fmus"][j], f)
+                else:
+                    out["fmus"].append(copy.deepcopy(f))
+                    names.append(f["name"])
+        elif k == "connections" and isinstance(v, list) and isinstance(out.get(k), list):
+            out[k] = out[k] + copy.deepcopy(v)
+        elif isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _deep(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+MAX_EXTENDS = 10   # configs in one chain
+
+
+def read_chain(path: Path, resolve=None) -> tuple[dict, list[Path]]:
+    """The table of config ``path`` with every ``extends = "NAME"`` resolved (``resolve(name,
+    file)`` -> the extended file: a scenario name or a path relative to ``file``), and the
+    files read, extended ones first."""
+    chain = [Path(path)]
+    raw = _read_toml(path)
+    tables = [raw]
+    while "extends" in tables[-1]:
+        file = str(chain[-1])
+        name = tables[-1]["extends"]
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"expected a scenario name or a config path, got {name!r:.60}", file, "extends")
+        if resolve is None:
+            raise ConfigError("extends is not available here", file, "extends")
+        base = Path(resolve(name, file))
+        if any(base.resolve() == c.resolve() for c in chain):
+            cycle = " -> ".join(str(c) for c in [*chain, base])
+            raise ConfigError(f"a cycle: {cycle}", file, "extends")
+        if len(chain) >= MAX_EXTENDS:
+            raise ConfigError(f"more than {MAX_EXTENDS} configs extend one another", file, "extends")
+        chain.append(base)
+        table = _read_toml(base)
+        for f in table.get("fmus", []) if isinstance(table.get("fmus"), list) else []:
+            fmu = f.get("fmu") if isinstance(f, dict) else None   # a path: relative to the file naming it
+            if isinstance(fmu, str) and (fmu.endswith(".fmu") or "/" in fmu) and not Path(fmu).is_absolute():
+                f["fmu"] = str(base.parent / fmu)
+        tables.append(table)
+    merged = {k: v for k, v in tables[-1].items() if k != "extends"}
+    for table, file in zip(reversed(tables[:-1]), reversed(chain[:-1])):
+        merged = merge(merged, table, str(file))
+    return merged, list(reversed(chain))
+
+
+def load_toml(path: Path, sets: list[str] | None = None, builtin=(), resolve=None) -> Config:
+    """Read and validate a TOML config file (and the configs it ``extends``, through
+    ``resolve``: :func:`read_chain`); apply ``--set`` overrides. An ``fmu`` named in
+    ``builtin`` is a built-in FMU (``FmuSpec.builtin``, its path found later by whoever
+    builds it); any other is a path relative to the file that names it."""
+    raw, files = read_chain(path, resolve)
+    cfg = from_dict(raw, str(path), sets or [], base=Path(path).parent, builtin=builtin)
+    cfg.files = files
+    return cfg
 
 
 _TOP_TYPES = {"description": (str, "a string"), "variables": (dict, "a table of name = value"),
               "fmus": (list, "a list of [[fmus]] tables"), "connections": (list, "a list of [[connections]] tables"),
               "events": (list, "a list of [[events]] tables"), "record": (dict, "a [record] table"),
               "metrics": (dict, "a [metrics] table"), "plots": (dict, "a [plots] table"),
+              "units": (dict, "a table of variable = unit"),
               "allow_nonfinite": (list, "a list of 'instance.variable'")}
 MIN_TICK, MAX_TICK = 1e-15, 1.0   # s: the master's time quantum (ticks are exact integers)
 
@@ -367,10 +455,17 @@ def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origi
             if not isinstance(x, dict):
                 raise ConfigError(f"expected a table, got {x!r:.60}", file, f"{k}[{i}]")
     variables = dict(raw.get("variables", {}))
+    units = raw.pop("units", {})
+    for k, u in units.items():
+        if k not in variables:
+            raise ConfigError(f"not a variable of [variables] ({', '.join(variables) or 'none'})", file, f"units.{k}")
+        if u not in UNITS:
+            raise ConfigError(f"unknown unit {u!r}; expected one of {', '.join(UNITS)}", file, f"units.{k}")
     fmus_raw = raw.get("fmus")
     if not isinstance(fmus_raw, list) or not fmus_raw:
         raise ConfigError("expected at least one [[fmus]] table", file, "fmus")
-    _apply_sets(sets, variables, fmus_raw, file, origins)
+    echo: list[str] = []
+    _apply_sets(sets, variables, fmus_raw, file, origins, units, echo)
     set_vars = {name[len("variables."):]: o for name, o in origins.items() if name.startswith("variables.")}
     for k, v in variables.items():
         if isinstance(v, str) and "$" in v:
@@ -432,7 +527,7 @@ def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origi
                   connections=connections, events=events, record_step=record_step,
                   record=record, metrics=body.get("metrics", {}), record_edges=edges,
                   align_events=align, timeout=None if timeout is None else float(timeout),
-                  allow_nonfinite=nonfinite)
+                  allow_nonfinite=nonfinite, units=dict(units), echo=echo)
 
 
 def _name_set_origins(uses: dict, set_vars: dict, origins: dict) -> None:
@@ -465,15 +560,36 @@ def _short(text: str) -> str:
     return text if len(text) <= 40 else text[:30] + f"... ({len(text)} characters)"
 
 
-def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, origins: dict) -> None:
+def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, origins: dict,
+                units: dict | None = None, echo: list | None = None) -> None:
     """``--set``: a scenario variable first, then ``instance.variable`` (a start value).
-    ``origins`` gets, per variable name or start-value key, the ``--set`` that gave it."""
+    ``origins`` gets, per variable name or start-value key, the ``--set`` that gave it. A
+    value with a unit suffix (``100us``) is converted to the variable's declared unit
+    (:mod:`cosim.engine.units`) and the conversion appended to ``echo``."""
+    units = units or {}
     names = [f.get("name") for f in fmus_raw if isinstance(f, dict)]
     for s in sets:
         if "=" not in s:
             raise ConfigError(f"--set expects NAME=VALUE, got {s!r}", file, "--set")
         k, v = (x.strip() for x in s.split("=", 1))
         value = parse_value(v)
+        quantity = split(v) if isinstance(value, str) else None
+        if k in variables and quantity:
+            if k not in units:
+                if _is_number(variables[k]):
+                    raise ConfigError(f"{k} has no unit declared ([units] of {Path(file).name}): give a plain "
+                                      "number (SI)", file, f"--set {s}")
+            else:
+                try:
+                    value = convert(*quantity, units[k])
+                except ValueError as e:
+                    raise ConfigError(f"{k} is in {units[k]}: {e}", file, f"--set {s}") from None
+                if echo is not None:
+                    echo.append(f"--set {k}={v}: {k} = {value!r} {units[k]}")
+        elif quantity and "." in k:
+            raise ConfigError("a unit suffix is for the scenario variables that declare a unit; give a start "
+                              "value in the FMU variable's own unit (cosim inspect shows it) as a plain number",
+                              file, f"--set {s}")
         if k in variables:
             variables[k] = value
             origins[f"variables.{k}"] = f"--set {k}={_short(v)}"

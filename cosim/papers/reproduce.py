@@ -3,7 +3,7 @@
 The papers (one package each: :mod:`cosim.papers.p000` .. ``p003``, their cases, notes and
 figures, their scenarios beside them) are lists of cases whose cells
 (:mod:`cosim.papers.table`) name the figures; the cases run on the sweep engine
-(:mod:`cosim.sweep`: Dask, resumable, one folder per case under ``out/points``, their
+(:mod:`cosim.sweeps`: Dask, resumable, one folder per case under ``out/points``, their
 table in ``out/sweep.csv``); then ``table.csv`` (one row per cell of the paper's tables, so
 a cell reported under two definitions gets two rows: ``quantity,case,unit,paper,source,
 ours,verdict,note``) and ``table.md`` (the same with the comparison, and the notes) are
@@ -41,7 +41,7 @@ def reproduce(key: str, out: Path, workers: int | None = None, scheduler: str | 
 def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, scheduler: str | None = None,
                     progress: bool = True) -> list[dict]:
     """As :func:`reproduce`, for a :class:`Paper` built by hand (a subset of cases, say)."""
-    from cosim import sweep
+    from cosim import sweeps as sweep
 
     out = Path(out)
 

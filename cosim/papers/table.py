@@ -87,7 +87,7 @@ class Case:
     scenario: str
     sets: list[str]
     cells: list[Cell]
-    weight: float = 1.0          # scheduling: cost relative to the FMU-step estimate (cosim.sweep)
+    weight: float = 1.0          # scheduling: cost relative to the FMU-step estimate (cosim.sweeps)
     # analyse(run_dir) -> {metric: value}: figures of the paper's own, from the case's files
     analyse: object = None
 

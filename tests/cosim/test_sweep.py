@@ -19,7 +19,8 @@ if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
 from dask_cluster import separate_cluster  # noqa: E402
 
-from cosim import experiment, sweep
+from cosim import experiment
+from cosim import sweeps as sweep
 from cosim.engine.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]

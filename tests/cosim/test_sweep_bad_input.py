@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import sweep
+from cosim import sweeps as sweep
 from cosim.cli import main
 from cosim.engine.errors import ConfigError
 

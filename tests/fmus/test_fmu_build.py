@@ -185,7 +185,7 @@ def test_cli_validate_inspect_build(built, probes, tmp_path, capsys):
     assert main(["inspect", str(built["vsi_rl"])]) == 0
     out = capsys.readouterr().out
     assert "causality" in out and "unit" in out
-    assert any(l.split()[:4] == ["L", "parameter", "Real", "H"] for l in out.splitlines())
+    assert any(l.split()[:5] == ["L", "parameter", "tunable", "Real", "H"] for l in out.splitlines())
     assert main(["build", "--out", str(tmp_path / "b"), "vsi_rl"]) == 0
     assert (tmp_path / "b" / "vsi_rl.fmu").is_file()
     assert main(["build", "nonesuch"]) == 2

@@ -122,7 +122,9 @@ def test_pmsm_drive_multirate_matches_master(tmp_path, built, name):
 
 # -- what an OSP file cannot say ---------------------------------------------------------
 def _raw(name):
-    return tomllib.loads(experiment.scenario_files()[name].read_text())
+    from cosim.engine.config import read_chain
+
+    return read_chain(experiment.scenario_files()[name], experiment.extended)[0]   # what it extends merged in
 
 
 def _cfg(raw, name="edited.toml", sets=()):

@@ -63,6 +63,16 @@ def test_compare_fcs_mpc_against_native_plant(tmp_path, built, native, capsys):
     assert "largest trajectory differences" in text
 
 
+def test_compare_from_python(tmp_path, built, native):
+    import cosim
+
+    r = cosim.compare("vsi-rl-fcs", plant=str(native["plain"]), map_file=write_map(tmp_path), out=tmp_path / "cmp",
+                      stop_time=0.02, plots=False)
+    d = {x["ours"]: x for x in r["differences"]}
+    assert d["ctrl.Sa"]["rows_differing"] == 0 and d["plant.ia"]["max_abs"] <= 1e-10
+    assert json.loads((tmp_path / "cmp" / "compare.json").read_text())["differences"] == r["differences"]
+
+
 def _their_run(tmp_path, scenario, sets, plant, map_text=MAP, name="theirs"):
     """A scenario with the plant replaced, as a plain Config, run in tmp_path/name."""
     pm = compare.load_map(write_map(tmp_path, map_text, f"{name}.toml"))

@@ -235,8 +235,19 @@ def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
         fmus[spec.name] = {"path": str(fmu), "hash": hashes[fmu]}
         paths[i] = fmu
     file = None if scenario and not paths else str(path.resolve())
-    return _Inputs(point.config, file, path.read_text(), scenario, list(point.sets), fmus, paths,
+    return _Inputs(point.config, file, _text(path), scenario, list(point.sets), fmus, paths,
                    hashes["core"])
+
+
+def _text(path: Path) -> str:
+    """The config's text; for one that extends others, the merged config as TOML (what a
+    worker loads, and what the point's key covers: a change in an extended file too)."""
+    import tomlkit
+
+    from cosim.engine import config
+
+    raw, files = config.read_chain(path, experiment.extended)
+    return path.read_text() if len(files) == 1 else tomlkit.dumps(raw)
 
 
 def point_key(point: Point) -> str:
