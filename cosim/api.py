@@ -125,7 +125,8 @@ def run(cfg, out=None, *, fmi: int = 2, plots: bool = True, timeout: float | Non
         overwrite: bool = False, strict: bool = False, progress=None, on_build=None) -> Result:
     """Run a loaded config (:func:`load`) into ``out`` (default: a temporary folder the
     result keeps); ``progress(t, stop)`` and ``on_build(name, path)`` are called as the run
-    goes (``cosim run`` prints them). The config's extracted files are released after."""
+    goes (``on_build(name, None)`` when a built-in FMU starts building; ``cosim run`` prints
+    them). The config's extracted files are released after."""
     from cosim import experiment
 
     keep = None
@@ -144,7 +145,10 @@ def sweep(config: str, grid: dict | None = None, zip: dict | None = None, out=No
           sets=(), workers: int | None = None, scheduler: str | None = None, plots: bool = False, **variables):
     """A grid of runs on Dask (as ``cosim sweep``): ``grid`` maps a variable (or
     ``instance.variable``) to its values (a Cartesian product), ``zip`` axes vary together.
-    Returns the table (``sweep.csv``) as a pandas DataFrame, one row per point."""
+    Returns the table (``sweep.csv``) as a pandas DataFrame, one row per point.
+
+    From a script, call it under ``if __name__ == "__main__":``: Dask's local workers are new
+    processes that import the script (``examples/sweep_ts.py``)."""
     import pandas as pd
 
     from cosim import sweeps as sw

@@ -91,10 +91,19 @@ def cmd_build(args) -> int:
         if n not in BUILTIN:
             raise ConfigError(f"unknown built-in FMU {n!r}; expected one of {', '.join(BUILTIN)}")
 
-    def report(name, path, built):
-        print(f"{'built' if built else 'up to date'}: {name:10s} {path}")
+    import time
 
-    build_all(out, names, force=args.force, progress=report, fmi=args.fmi)
+    started = {}
+
+    def starting(name):
+        started[name] = time.perf_counter()
+        print(f"building: {name} ...", flush=True)
+
+    def report(name, path, built):
+        took = f" ({time.perf_counter() - started.pop(name):.1f} s)" if built and name in started else ""
+        print(f"{'built' if built else 'up to date'}: {name:10s} {path}{took}", flush=True)
+
+    build_all(out, names, force=args.force, progress=report, fmi=args.fmi, on_start=starting)
     return 0
 
 
@@ -148,6 +157,23 @@ def print_metrics(metrics: dict, stream=None) -> None:
         print(f"note: {k} n/a: {why}", file=stream)
 
 
+class _Building:
+    """Says on stderr when a built-in FMU starts building and how long it took."""
+
+    def __init__(self):
+        self.t0 = {}
+
+    def __call__(self, name, path):
+        import time
+
+        if path is None:
+            self.t0[name] = time.perf_counter()
+            _eprint(f"building FMU {name} ...")
+        else:
+            took = time.perf_counter() - self.t0.pop(name, time.perf_counter())
+            _eprint(f"built FMU {name}: {path} ({took:.1f} s)")
+
+
 def _load(target: str, sets: list[str]):
     """``experiment.load``, each unit conversion of a ``--set`` said once on stderr."""
     from cosim import experiment
@@ -168,7 +194,7 @@ def cmd_run(args) -> int:
     name = cfg.scenario or Path(cfg.file).stem
     out = out or out_folder(str(Path("runs") / name))
     info = api.run(cfg, out, progress=Progress(name), timeout=args.timeout, overwrite=args.overwrite,
-                   strict=args.strict, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"), fmi=args.fmi).info
+                   strict=args.strict, on_build=_Building(), fmi=args.fmi).info
     if info["status"] == "terminated":
         _eprint(f"note: {info['terminated']['message']}: the run ends there (terminated)")
     m = info["metrics"]
@@ -225,6 +251,19 @@ def cmd_show(args) -> int:
         sys.stdout.write(render(cfg, experiment.config_files(cfg)))
     finally:
         experiment.release(cfg)
+    return 0
+
+
+def cmd_reference(args) -> int:
+    from cosim.reference import build_and_render
+
+    text = build_and_render()
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text, encoding="utf-8")
+        print(args.out)
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -332,7 +371,7 @@ def cmd_export_osp(args) -> int:
     cfg = _load(args.config, args.set)
     cfg.limits = False   # nothing runs here: the host that runs it decides
     try:
-        mds = experiment.prepare(cfg, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+        mds = experiment.prepare(cfg, on_build=_Building())
         path = osp.export_osp(cfg, mds, out)
         for note in osp.check_osp(cfg, mds):   # after the export: a failed one is its one line
             _eprint(f"note: {note}")
@@ -349,7 +388,7 @@ def cmd_export_ssp(args) -> int:
     cfg = _load(args.config, args.set)
     cfg.limits = False   # nothing runs here: `cosim run SYSTEM.ssp` checks the limits
     try:
-        path = experiment.export_ssp(cfg, out, on_build=lambda n, p: _eprint(f"built FMU {n}: {p}"))
+        path = experiment.export_ssp(cfg, out, on_build=_Building())
     finally:
         experiment.release(cfg)
     print(f"{path}: {len(cfg.fmus)} components, {len(cfg.connections)} connections, "
@@ -464,6 +503,10 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inspect", help="print an FMU's interface table")
     p.add_argument("fmu", help="an .fmu file or a built-in FMU name")
     p.set_defaults(func=cmd_inspect)
+    p = sub.add_parser("reference", help="the interface reference of every built-in FMU, as Markdown "
+                       "(docs/fmus.md)")
+    p.add_argument("-o", "--out", metavar="FILE.md", help="write it here (default: print it)")
+    p.set_defaults(func=cmd_reference)
     p = sub.add_parser("validate", help="print fmpy's validation problems of FMUs")
     p.add_argument("fmus", nargs="+", metavar="FMU")
     p.set_defaults(func=cmd_validate)

@@ -124,13 +124,15 @@ def from_dict(raw: dict, file: str, sets: list[str], base: Path) -> Config:
 
 def prepare(cfg: Config, fmu_dir: Path | None = None, on_build=None, fmi: int = 2) -> dict:
     """Build missing/stale built-in FMUs (as FMI ``fmi``.0 FMUs), read every model
-    description, validate the config."""
+    description, validate the config. ``on_build(name, None)`` is called before a build
+    starts, ``on_build(name, path)`` when it is done."""
     from fmus.builder import ensure_built
 
     mds = {}
     for i, spec in enumerate(cfg.fmus):
         if spec.builtin:
-            spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir, fmi)
+            spec.path, rebuilt = ensure_built(spec.builtin, fmu_dir, fmi,
+                                              on_start=(lambda n: on_build(n, None)) if on_build else None)
             if rebuilt and on_build:
                 on_build(spec.builtin, spec.path)
         try:

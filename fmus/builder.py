@@ -232,8 +232,16 @@ def build(name: str, out: Path | None = None, fmi: int = 2) -> Path:
     return target
 
 
-def ensure_built(name: str, out: Path | None = None, fmi: int = 2) -> tuple[Path, bool]:
-    """Return (path, rebuilt): build ``name`` (FMI ``fmi``.0) if missing or stale.
+def _lock_file(path: Path) -> Path:
+    """The lock of one FMU target, outside the output folder (``cosim build --out dist/``
+    leaves only FMUs there): in the temporary directory, named by the target's path."""
+    digest = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:16]
+    return Path(tempfile.gettempdir()) / f"fcsmpc-build-{digest}.lock"
+
+
+def ensure_built(name: str, out: Path | None = None, fmi: int = 2, on_start=None) -> tuple[Path, bool]:
+    """Return (path, rebuilt): build ``name`` (FMI ``fmi``.0) if missing or stale;
+    ``on_start(name)`` is called before a build starts.
 
     Processes sharing the folder (sweep workers) take a lock per FMU, so one builds and
     the others find it done; the write itself is atomic in any case.
@@ -242,27 +250,32 @@ def ensure_built(name: str, out: Path | None = None, fmi: int = 2) -> tuple[Path
     if path.exists() and not is_stale(name, path, fmi):
         return path, False
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.parent / f".{path.name}.lock", "w") as lock:
+    with open(_lock_file(path), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
             if path.exists() and not is_stale(name, path, fmi):
                 return path, False
+            if on_start:
+                on_start(name)
             return build(name, out, fmi), True
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def build_all(out: Path | None = None, names=None, force: bool = False, progress=None,
-              fmi: tuple[int, ...] = (2,)) -> list[Path]:
+              fmi: tuple[int, ...] = (2,), on_start=None) -> list[Path]:
     """Build the named (default all) built-in FMUs, for each FMI version in ``fmi``; skip
-    up-to-date ones unless ``force``."""
+    up-to-date ones unless ``force``. ``on_start(name)`` before each build,
+    ``progress(name, path, built)`` after each FMU."""
     paths = []
     for version in fmi:
         for name in names or BUILTIN:
             if force:
+                if on_start:
+                    on_start(name)
                 path, done = build(name, out, version), True
             else:
-                path, done = ensure_built(name, out, version)
+                path, done = ensure_built(name, out, version, on_start)
             if progress:
                 progress(name, path, done)
             paths.append(path)

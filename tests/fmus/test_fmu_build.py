@@ -187,7 +187,10 @@ def test_cli_validate_inspect_build(built, probes, tmp_path, capsys):
     assert "causality" in out and "unit" in out
     assert any(l.split()[:5] == ["L", "parameter", "tunable", "Real", "H"] for l in out.splitlines())
     assert main(["build", "--out", str(tmp_path / "b"), "vsi_rl"]) == 0
-    assert (tmp_path / "b" / "vsi_rl.fmu").is_file()
+    assert [p.name for p in (tmp_path / "b").iterdir()] == ["vsi_rl.fmu"]      # no lock file left there
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "building: vsi_rl ..."
+    assert lines[1].startswith(f"built: vsi_rl     {tmp_path / 'b' / 'vsi_rl.fmu'} (") and lines[1].endswith(" s)")
     assert main(["build", "nonesuch"]) == 2
 
 
