@@ -196,8 +196,17 @@ def show(config: str = "vsi-rl-fcs", *, start: dict | None = None, sets=(), **va
 
 
 def plot(run_dir) -> list[Path]:
-    """``cosim plot``: redraw a run folder's plots from its results.csv and run.json."""
-    return Result(Path(run_dir)).plot()
+    """``cosim plot``: redraw a run folder's plots from its results.csv and run.json, or a
+    sweep folder's ``sweep.png`` from its sweep.csv."""
+    from cosim.analysis import plots
+
+    d = Path(run_dir)
+    if (d / "sweep.csv").is_file() and not (d / "run.json").is_file():
+        drawn = plots.redraw_sweep(d)
+        if isinstance(drawn, str):
+            raise ConfigError(f"{d}: sweep.png not drawn: {drawn}")
+        return [drawn]
+    return Result(d).plot()
 
 
 def validate(fmu) -> list[str]:

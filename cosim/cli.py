@@ -281,6 +281,12 @@ def cmd_plot(args) -> int:
     from cosim.analysis import plots
 
     d = Path(args.run_dir)
+    if (d / "sweep.csv").is_file() and not (d / "run.json").is_file():   # a sweep folder
+        drawn = plots.redraw_sweep(d)
+        if isinstance(drawn, str):
+            raise ConfigError(f"{d}: sweep.png not drawn: {drawn}")
+        print(drawn)
+        return 0
     for need in ("run.json", "results.csv"):
         if not (d / need).is_file():
             raise ConfigError(f"{d}: no {need} (expected a folder written by cosim run)")
@@ -497,8 +503,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler")
     p.set_defaults(func=cmd_reproduce)
-    p = sub.add_parser("plot", help="redraw a run's plots from its saved results")
-    p.add_argument("run_dir", metavar="RUN_DIR")
+    p = sub.add_parser("plot", help="redraw a run's plots from its saved results (a sweep folder: sweep.png)")
+    p.add_argument("run_dir", metavar="RUN_DIR|SWEEP_DIR")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("inspect", help="print an FMU's interface table")
     p.add_argument("fmu", help="an .fmu file or a built-in FMU name")

@@ -656,6 +656,13 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
     rows = [_row(p, records[p.id]) for p in points]
     out.mkdir(parents=True, exist_ok=True)
     write_table(out / "sweep.csv", rows)
+    from cosim.analysis import plots as sweep_plots
+
+    axes = list(dict.fromkeys(k for p in points for k in p.params))
+    units = checked[points[0].id][0].units if points else {}
+    drawn = sweep_plots.draw_sweep(out, rows, axes, units)
+    if isinstance(drawn, str):
+        print(f"sweep: sweep.png not drawn: {drawn}", file=stream)
     return rows
 
 

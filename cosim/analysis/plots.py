@@ -384,3 +384,103 @@ def _is_float(v: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+# -- a sweep -------------------------------------------------------------------------------
+_NOT_FIGURES = {"point", "status", "error", "wall_s", "sim_s", "record_step_s"}
+
+
+def _number(v):
+    """A swept value as a number: a float, or a unit-suffixed value in SI (``"300us"``)."""
+    from cosim.engine.units import SUFFIXES, convert, split
+
+    if isinstance(v, bool):
+        return float(v)
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        pass
+    q = split(str(v)) if v is not None else None
+    if q:
+        for unit, table in SUFFIXES.items():
+            if q[1] in table:
+                return convert(*q, unit)
+    return None
+
+
+def draw_sweep(out: Path, rows: list[dict], axes: list[str], units: dict | None = None) -> Path | str:
+    """``sweep.png``: every figure of the sweep against every swept axis, one line per
+    combination of the other axes' values (points that failed left out); ``units`` the
+    swept variables' units where known. Returns the path, or why nothing was drawn."""
+    units = units or {}
+    ok = [r for r in rows if r.get("status") == "ok"]
+    figures = []
+    for k in dict.fromkeys(k for r in ok for k in r):
+        if k in _NOT_FIGURES or k in axes or k.startswith("t_step"):
+            continue
+        if any(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool) for r in ok):
+            figures.append(k)
+    numeric = [a for a in axes if all(_number(r.get(a)) is not None for r in ok)]
+    if not ok or not figures or not numeric:
+        return ("no point ran" if not ok else "no figure to draw" if not figures
+                else "no swept axis is a number")
+    from matplotlib.ticker import EngFormatter
+
+    # one swept variable: the figures in three columns; several: a row per figure, a column per variable
+    ncol = 3 if len(numeric) == 1 else len(numeric)
+    nrow = -(-len(figures) // 3) if len(numeric) == 1 else len(figures)
+    fig, grid = plt.subplots(nrow, ncol, figsize=(3.6 * ncol + (2.2 if len(axes) > 1 else 0), 2.4 * nrow + 0.8),
+                             squeeze=False)
+    for ax in grid.flat[len(figures) * len(numeric):]:
+        ax.set_visible(False)
+    for j, axis in enumerate(numeric):
+        others = [a for a in axes if a != axis]
+        groups: dict[tuple, list[dict]] = {}
+        for r in ok:
+            groups.setdefault(tuple(str(r.get(a)) for a in others), []).append(r)
+        xs = sorted({_number(r[axis]) for r in ok})
+        for i, name in enumerate(figures):
+            ax = grid.flat[i] if len(numeric) == 1 else grid[i, j]
+            ax.xaxis.set_major_formatter(EngFormatter(unit=units.get(axis, "")))
+            if len(xs) <= 8:
+                ax.set_xticks(xs)
+            for key, members in groups.items():
+                pts = sorted((_number(r[axis]), r.get(name)) for r in members
+                             if isinstance(r.get(name), (int, float)) and not isinstance(r.get(name), bool))
+                if pts:
+                    label = ", ".join(f"{a}={v}" for a, v in zip(others, key)) or None
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", ms=3.5, lw=1.0, label=label)
+            ax.set_title(name, fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.set_xlabel(axis if axis in units else f"{axis} (SI units)", fontsize=8)
+            if i == 0 and others:
+                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), fontsize=7)
+    fig.suptitle(f"sweep: {len(ok)} of {len(rows)} points ran; each figure against "
+                 + ("the swept variable" if len(numeric) == 1 else "each swept variable, a line per other value"))
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.savefig(Path(out) / "sweep.png", dpi=100)
+    plt.close(fig)
+    return Path(out) / "sweep.png"
+
+
+def redraw_sweep(sweep_dir: Path) -> Path | str:
+    """Draw ``sweep.png`` again from a sweep folder's ``sweep.csv`` (the axes are its
+    columns between ``point`` and ``status``)."""
+    import csv
+
+    with open(Path(sweep_dir) / "sweep.csv", newline="") as f:
+        table = list(csv.reader(f))
+    head, body = table[0], table[1:]
+    axes = head[1:head.index("status")]
+
+    def value(text):
+        if text == "":
+            return None
+        try:
+            return float(text)
+        except ValueError:
+            return text
+
+    rows = [{c: (v if c in ("point", "status", "error") or c in axes else value(v)) for c, v in zip(head, r)}
+            for r in body]
+    return draw_sweep(sweep_dir, rows, axes)

@@ -209,3 +209,20 @@ def test_no_port_8787_warning_while_another_cluster_holds_it(tmp_path, capfd):
     assert [r["status"] for r in rows] == ["ok"]
     assert [str(w.message) for w in caught if "already in use" in str(w.message)] == []
     assert "already in use" not in capfd.readouterr().err
+
+
+def test_a_sweep_draws_each_figure_against_the_swept_axis(tmp_path, capsys):
+    from cosim.analysis import plots
+    from cosim.cli import main
+
+    out = tmp_path / "sw"
+    assert main(["sweep", "vsi-rl-ff", "--grid", "Ts=100us,300e-6", "--set", "stop_time=0.12",
+                 "--workers", "1", "--out", str(out)]) == 0
+    png = out / "sweep.png"
+    assert png.is_file() and png.stat().st_size > 10_000
+    png.unlink()
+    assert main(["plot", str(out)]) == 0 and png.is_file()          # cosim plot SWEEP_DIR
+    assert capsys.readouterr().out.strip().endswith(str(png))
+    assert plots._number("300us") == 300e-6 and plots._number("1e-4") == 1e-4 and plots._number("x") is None
+    # nothing to draw: said, not a crash
+    assert plots.draw_sweep(tmp_path, [{"point": "p0", "Ts": 1e-4, "status": "failed"}], ["Ts"]) == "no point ran"
