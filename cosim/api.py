@@ -186,7 +186,7 @@ def show(config: str = "vsi-rl-fcs", *, start: dict | None = None, sets=(), **va
     """The text of ``cosim show``: variables with values, units and comments, instances,
     connections, events, record, figures, plots."""
     from cosim import experiment
-    from cosim.show import render
+    from cosim.describe import render
 
     cfg = experiment.load(config, _sets(variables, start, sets))
     try:

@@ -244,7 +244,7 @@ PAPER_HELP = "; ".join(f"{k} ({v})" for k, v in PAPERS.items())
 
 def cmd_show(args) -> int:
     from cosim import experiment
-    from cosim.show import render
+    from cosim.describe import render
 
     cfg = _load(args.config or DEFAULT_SCENARIO, args.set)
     try:

@@ -64,6 +64,8 @@ def list_scenarios() -> dict[str, str]:
 def locate(name: str) -> tuple[Path, str | None]:
     """A config path or a scenario name -> (file, scenario name or None)."""
     p = Path(name)
+    if p.is_dir() and "/" not in name and name in scenario_files():   # a run folder named after it
+        return scenario_files()[name], name
     if p.is_dir():
         raise ConfigError(f"{name} is a folder; expected a scenario name, a CONFIG.toml or a SYSTEM.ssp")
     if p.suffix in (".toml", ".ssp") or p.is_file() or "/" in name:
@@ -379,7 +381,8 @@ def _figures_and_plots(info: dict, cfg: Config, folder: "RunFolder", plots: bool
         try:
             drawn = p.draw(out, cfg.metrics, rec.columns, rec.data, title=cfg.scenario or Path(cfg.file).stem,
                            plots=cfg.raw.get("plots", {}), all_rows=rec.all_rows, whole=rec.whole,
-                           skipped=skipped)
+                           skipped=skipped, units=info.get("units"), events=_event_marks(cfg),
+                           around=rec.around)
             info["plots"] = [x.name for x in drawn]
             folder.files += info["plots"]
             if skipped:
@@ -391,6 +394,12 @@ def _figures_and_plots(info: dict, cfg: Config, folder: "RunFolder", plots: bool
         except Exception as e:  # a plot must never lose a finished run
             info["plots_error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
+
+
+def _event_marks(cfg: Config) -> list[tuple[float, str]]:
+    """(time s, "instance.variable = value") of each event, for the plots."""
+    return [(cfg.t(e.at), f"{'.'.join(e.target)} = {e.value:g}" if isinstance(e.value, (int, float))
+             and not isinstance(e.value, bool) else f"{'.'.join(e.target)} = {e.value}") for e in cfg.events]
 
 
 class _Record:
@@ -419,6 +428,15 @@ class _Record:
                                                              for n in panel if isinstance(n, str)]
             wc, wd = read_csv(path, names) if names else (["time"], times)
             self.whole = (wc, keep(wd))
+        self.around = None   # the rows around the first event (event.png)
+        if cfg.events and len(t):
+            at = cfg.t(min(e.at for e in cfg.events))
+            f1 = cfg.metrics.get("f1") if isinstance(cfg.metrics.get("f1"), (int, float)) else None
+            before, after = (2 / f1, 3 / f1) if f1 else ((t[-1] - t[0]) / 20,) * 2
+            start = max(int(np.searchsorted(t, at - before, side="left")) - 1, 0)
+            ac, ad = read_csv(path, columns_needed(cfg.metrics, plots, cfg.file), start)
+            ad = keep(ad)
+            self.around = (ac, ad[ad[:, 0] <= at + after])
 
     @staticmethod
     def _first_row(metrics: dict, plots: dict, t, t_grid) -> int:

@@ -47,9 +47,76 @@ def _siblings(name: str, columns: list[str]) -> list[str]:
     return [c for c in phases(name) if c in columns]
 
 
+def _unit_label(names, units: dict, what: str = "") -> str:
+    """A y label from the units the results carry: ``"current [A]"``, or the names when
+    their units differ."""
+    us = {units.get(n, "") for n in names}
+    if len(us) == 1:
+        u = us.pop()
+        return f"{what} [{u}]".strip() if u else what
+    return ", ".join(f"{n} [{units.get(n) or '-'}]" for n in names)
+
+
+def _outside_legend(ax, **kw):
+    """The legend beside the axes, off the data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7, borderaxespad=0.0, **kw)
+
+
+def _discrete(values) -> bool:
+    v = values[np.isfinite(values)]
+    return v.size > 0 and bool(np.all(v == np.round(v)))
+
+
+def _integer_axis(ax):
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _mark_events(ax, events, t0: float, t1: float, label: bool):
+    """Dashed lines at the event times inside [t0, t1] (s), named on the first axes (one
+    label under the other, so that close events stay readable)."""
+    k = 0
+    for at, what in events or ():
+        if t0 <= at <= t1:
+            ax.axvline(at * 1e3, color="tab:red", ls="--", lw=0.9, alpha=0.8)
+            if label:
+                ax.annotate(what, (at * 1e3, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -10 - 9 * k),
+                            textcoords="offset points", fontsize=7, color="tab:red",
+                            bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8})
+                k += 1
+
+
+ENVELOPE_POINTS = 1500   # more samples than this in view: min/max per bin, and the mean
+
+
+def _trace(ax, t_ms, y, label, step="post", **kw):
+    """A signal as held samples; a fast one (more samples than :data:`ENVELOPE_POINTS`
+    with many changes) as its min/max envelope per bin with the bin mean on top, so a
+    switched voltage over many periods reads as its local average and its range, not as
+    a solid block."""
+    changes = np.count_nonzero(np.diff(y)) if y.size > 1 else 0
+    if y.size <= ENVELOPE_POINTS or changes < ENVELOPE_POINTS // 2:
+        ax.step(t_ms, y, where=step, label=label, **kw)
+        return
+    # bins of at least 8 samples: the mean is then the local average over a few switching periods
+    bins = np.array_split(np.arange(y.size), max(50, min(ENVELOPE_POINTS // 2, y.size // 8)))
+    tb = np.array([t_ms[b].mean() for b in bins])
+    lo = np.array([y[b].min() for b in bins])
+    hi = np.array([y[b].max() for b in bins])
+    span = float(np.nanmax(y) - np.nanmin(y))
+    if not span or np.median(hi - lo) < 0.05 * span:   # smooth at this scale: the line itself
+        ax.step(t_ms, y, where=step, label=label, **kw)
+        return
+    mean = np.array([y[b].mean() for b in bins])
+    line = ax.plot(tb, mean, lw=kw.get("lw", 0.9), label=f"{label} (mean per {np.diff(tb).mean():.2g} ms)")[0]
+    ax.fill_between(tb, lo, hi, color=line.get_color(), alpha=0.18, lw=0, label=f"{label} (min..max)")
+
+
 def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str = "",
          plots: dict | None = None, all_rows: np.ndarray | None = None, whole=None,
-         skipped: list[str] | None = None) -> list[Path]:
+         skipped: list[str] | None = None, units: dict | None = None, events=None,
+         around=None) -> list[Path]:
     """Draw the plots of one run; ``data`` on the uniform record grid, ``all_rows`` with
     the edge rows too (default: ``data``); these may be the record's last rows only when
     ``whole = (columns, data)`` holds every row of the panels' signals. Returns the files
@@ -62,6 +129,7 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str
     out = Path(out)
     paths = []
     plots = plots or {}
+    units = units or {}
     rows = data if all_rows is None else all_rows
 
     def attempt(names, fn, *args):
@@ -79,14 +147,16 @@ def draw(out: Path, spec: dict, columns: list[str], data: np.ndarray, title: str
         paths.extend(drawn)
 
     if plots.get("gates"):
-        attempt("gates.png", _gates, out, plots, columns, rows, title)
+        attempt("gates.png", _gates, out, plots, columns, rows, title, events)
     if plots.get("panels"):
         pc, pd = whole if whole is not None else (columns, rows)
-        attempt("timeseries.png", _panels, out, plots, pc, pd, title)
+        attempt("timeseries.png", _panels, out, plots, pc, pd, title, units, events)
     if plots.get("spectra") and spec:
-        attempt("spectra.png", _spectra, out, spec, plots["spectra"], columns, data, title)
+        attempt("spectra.png", _spectra, out, spec, plots["spectra"], columns, data, title, units)
     if spec and "current" in spec:
-        attempt("currents.png, spectrum.png", _waveforms, out, spec, columns, data, title)
+        attempt("currents.png, spectrum.png", _waveforms, out, spec, columns, data, title, units, events)
+    if events and around is not None:
+        attempt("event.png", _around_event, out, spec, plots, around, title, units, events)
     return paths
 
 
@@ -111,7 +181,7 @@ def _unrecorded(names):
     return f"none of {', '.join(map(str, names))} is in the record"
 
 
-def _gates(out, plots, columns, data, title):
+def _gates(out, plots, columns, data, title, events=None):
     col = {c: i for i, c in enumerate(columns)}
     names = [g for g in plots["gates"] if g in col]
     if not names:
@@ -122,18 +192,23 @@ def _gates(out, plots, columns, data, title):
     window = float(plots.get("window", DEFAULT_WINDOW_S))
     shown = t >= t[-1] - window
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.1 * len(names) + 1.2), sharex=True, squeeze=False)
-    for ax, name in zip(axes[:, 0], names):
-        ax.step(t[shown] * 1e3, data[shown, col[name]], where="post", lw=1.0)
-        ax.set_ylim(-0.2, 1.2)
-        ax.set_yticks([0, 1])
+    for k, (ax, name) in enumerate(zip(axes[:, 0], names)):
+        y = data[shown, col[name]]
+        ax.step(t[shown] * 1e3, y, where="post", lw=1.0)
+        lo, hi = (min(0, np.nanmin(y)), max(1, np.nanmax(y))) if y.size else (0, 1)
+        ax.set_ylim(lo - 0.2, hi + 0.2)
+        ax.set_yticks(range(int(lo), int(hi) + 1))
         ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].set_title(f"{title}: gate signals" if title else "gate signals")
+        _mark_events(ax, events, t[shown][0] if y.size else 0, t[-1], k == 0)
+    n_edges = sum(int(np.count_nonzero(np.diff(data[shown, col[g]]))) for g in names)
+    what = f"gate signals over the last {window * 1e3:.3g} ms ({n_edges} transitions)"
+    axes[0, 0].set_title(f"{title}: {what}" if title else what)
     axes[-1, 0].set_xlabel("time (ms)")
     return [save(fig, out / "gates.png")]
 
 
-def _panels(out, plots, columns, data, title):
+def _panels(out, plots, columns, data, title, units=None, events=None):
     col = {c: i for i, c in enumerate(columns)}
     panels = [[n for n in panel if n in col] for panel in plots["panels"]]
     panels = [p for p in panels if p]
@@ -146,17 +221,23 @@ def _panels(out, plots, columns, data, title):
     shown = (t >= t0) & (t <= t1)
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.9 * len(panels) + 0.8), sharex=True,
                              squeeze=False)
-    for ax, panel in zip(axes[:, 0], panels):
+    units = units or {}
+    for k, (ax, panel) in enumerate(zip(axes[:, 0], panels)):
         for name in panel:
-            ax.step(t[shown] * 1e3, data[shown, col[name]], where="post", lw=0.8, label=name)
+            _trace(ax, t[shown] * 1e3, data[shown, col[name]], name, lw=0.8)
+        ax.set_ylabel(_unit_label(panel, units), fontsize=8)
+        if all(_discrete(data[shown, col[n]]) for n in panel):
+            _integer_axis(ax)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7, ncol=min(len(panel), 3))
-    axes[0, 0].set_title(title or "time series")
+        _outside_legend(ax)
+        _mark_events(ax, events, t0, t1, k == 0)
+    what = f"{t0 * 1e3:.4g} to {t1 * 1e3:.4g} ms"
+    axes[0, 0].set_title(f"{title}: {what}" if title else what)
     axes[-1, 0].set_xlabel("time (ms)")
     return [save(fig, out / "timeseries.png")]
 
 
-def _spectra(out, spec, names, columns, data, title):
+def _spectra(out, spec, names, columns, data, title, units=None):
     """One amplitude spectrum per signal (in % of its fundamental), over the steady window."""
     col = {c: i for i, c in enumerate(columns)}
     if not [n for n in names if n in col]:
@@ -168,20 +249,33 @@ def _spectra(out, spec, names, columns, data, title):
     dt = m.sample_interval(t)
     w = m.steady_window(t, spec["f1"], spec["periods"])
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names) + 0.8), sharex=True, squeeze=False)
+    units = units or {}
     for ax, name in zip(axes[:, 0], names):
-        f, a = m.spectrum(data[w, col[name]], dt)
-        a1 = abs(m.fundamental(data[w, col[name]], dt, spec["f1"])) or 1.0
-        ax.bar(f[1:] / spec["f1"], 100 * a[1:] / a1, width=0.4)
-        ax.set_ylabel(f"{name}\n% of fund.", fontsize=8)
+        x = data[w, col[name]]
+        f, a = m.spectrum(x, dt)
+        a1 = abs(m.fundamental(x, dt, spec["f1"])) or 1.0
+        k1 = max(int(round(spec["f1"] * x.size * dt)), 1)
+        upto = min(50 * k1 + k1 // 2, f.size - 1)       # orders up to 50, every bin a bar
+        sel = np.arange(1, upto + 1)
+        harm = sel % k1 == 0
+        y = np.maximum(100 * a[sel] / a1, 1e-3)
+        ax.bar(f[sel][~harm] / spec["f1"], y[~harm] - 1e-3, bottom=1e-3, width=0.6 / k1, color="0.6",
+               label="other bins")
+        ax.bar(f[sel][harm] / spec["f1"], y[harm] - 1e-3, bottom=1e-3, width=0.6 / k1, color="tab:blue",
+               label="harmonics h f1")
+        ax.set_ylabel(f"{name}\n% of {a1:.3g} {units.get(name, '')}".rstrip(), fontsize=8)
         ax.set_yscale("log")
         ax.set_ylim(1e-2, 200)
+        ax.set_xlim(0, f[upto] / spec["f1"] + 0.5)
         ax.grid(alpha=0.3, which="both")
-    axes[0, 0].set_title(f"{title}: spectra" if title else "spectra")
+    _outside_legend(axes[0, 0])
+    what = f"amplitude spectra up to order 50, % of each fundamental ({spec['periods']} periods)"
+    axes[0, 0].set_title(f"{title}: {what}" if title else what, fontsize=10)
     axes[-1, 0].set_xlabel(f"harmonic order (p.u. of {spec['f1']:g} Hz)")
     return [save(fig, out / "spectra.png")]
 
 
-def _waveforms(out, spec, columns, data, title):
+def _waveforms(out, spec, columns, data, title, units=None, events=None):
     col = {c: i for i, c in enumerate(columns)}
     if spec["current"] not in col:
         return f"{spec['current']} is not in the record"
@@ -197,27 +291,77 @@ def _waveforms(out, spec, columns, data, title):
     rows = 2 if spec.get("voltage") in col else 1
     fig, axes = plt.subplots(rows, 1, figsize=(9, 3.2 * rows + 0.8), sharex=True, squeeze=False)
     ax = axes[0, 0]
-    for name in _siblings(spec["current"], columns):
+    units = units or {}
+    currents = _siblings(spec["current"], columns)
+    for name in currents:
         ax.plot(t[shown] * 1e3, data[shown, col[name]], lw=0.9, label=name)
-    for name in _siblings(spec.get("reference", ""), columns) if spec.get("reference") else []:
+    refs = _siblings(spec.get("reference", ""), columns) if spec.get("reference") else []
+    for name in refs:
         ax.plot(t[shown] * 1e3, data[shown, col[name]], "k--", lw=0.7, label=name)
-    ax.set_ylabel("current (A)")
-    ax.set_title(f"{title}: phase currents and references" if title else "phase currents and references")
+    ax.set_ylabel(_unit_label(currents, units, "current"))
+    what = ("currents and their references" if refs else "currents") + " over the last two periods"
+    ax.set_title(f"{title}: {what}" if title else what)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    _outside_legend(ax)
+    _mark_events(ax, events, t[shown][0], t[-1], True)
     if rows == 2:
         axv = axes[1, 0]
-        axv.step(t[shown] * 1e3, data[shown, col[spec["voltage"]]], where="pre", lw=0.7,
-                 label=spec["voltage"])
-        axv.set_ylabel("voltage (V)")
+        _trace(axv, t[shown] * 1e3, data[shown, col[spec["voltage"]]], spec["voltage"], step="pre", lw=0.7)
+        axv.set_ylabel(_unit_label([spec["voltage"]], units, "voltage"))
         axv.grid(alpha=0.3)
-        axv.legend(loc="upper right", fontsize=8)
+        _outside_legend(axv)
+        _mark_events(axv, events, t[shown][0], t[-1], False)
     axes[-1, 0].set_xlabel("time (ms)")
     paths.append(save(fig, out / "currents.png"))
 
     x = data[w, col[spec["current"]]]
-    paths.append(_spectrum(out, spec, spec["current"], x, dt))
+    paths.append(_spectrum(out, spec, spec["current"], x, dt, units.get(spec["current"], "")))
     return paths
+
+
+def _around_event(out, spec, plots, around, title, units, events):
+    """``event.png``: the signals of currents.png (else the panels') around the first event:
+    two fundamental periods before it and three after (without a fundamental, a twentieth
+    of the run either side)."""
+    columns, data = around
+    col = {c: i for i, c in enumerate(columns)}
+    if spec and spec.get("current") in col:
+        groups = [[n for n in _siblings(spec["current"], columns)]
+                  + ([n for n in _siblings(spec["reference"], columns)] if spec.get("reference") else [])]
+        if spec.get("voltage") in col:
+            groups.append([spec["voltage"]])
+    else:
+        groups = [[n for n in panel if n in col] for panel in plots.get("panels", [])]
+    groups = [g for g in groups if g]
+    if not groups:
+        return "no signal of currents.png or of the panels is in the record"
+    if why := _rows(data, 2):
+        return why
+    t = data[:, 0]
+    at, what = events[0]
+    if spec and spec.get("f1"):
+        t0, t1 = at - 2 / spec["f1"], at + 3 / spec["f1"]
+    else:
+        t0, t1 = at - (t[-1] - t[0]) / 20, at + (t[-1] - t[0]) / 20
+    shown = (t >= t0) & (t <= t1)
+    if np.count_nonzero(shown) < 2:
+        return f"the record holds fewer than two rows around the event at {at:g} s"
+    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.8 * len(groups) + 0.8), sharex=True, squeeze=False)
+    for k, (ax, group) in enumerate(zip(axes[:, 0], groups)):
+        for name in group:
+            ref = spec and spec.get("reference") and name in _siblings(spec["reference"], columns)
+            _trace(ax, t[shown] * 1e3, data[shown, col[name]], name, lw=0.7 if ref else 0.9,
+                   **({"color": "k", "ls": "--"} if ref else {}))
+        ax.set_ylabel(_unit_label(group, units), fontsize=8)
+        if all(_discrete(data[shown, col[n]]) for n in group):
+            _integer_axis(ax)
+        ax.grid(alpha=0.3)
+        _outside_legend(ax)
+        _mark_events(ax, events, t0, t1, k == 0)
+    head = f"around the first event, at {at * 1e3:.4g} ms ({what})"
+    axes[0, 0].set_title(f"{title}: {head}" if title else head)
+    axes[-1, 0].set_xlabel("time (ms)")
+    return [save(fig, out / "event.png")]
 
 
 def _figure_text(fn, label, *args) -> str:
@@ -229,7 +373,7 @@ def _figure_text(fn, label, *args) -> str:
         return f"{label} refused"
 
 
-def _spectrum(out, spec, name, x, dt):
+def _spectrum(out, spec, name, x, dt, unit_of_x: str = ""):
     """``spectrum.png``: every DFT bin of the window as a bar, harmonic bins (``h f1``)
     coloured: the low orders bin by bin (a sideband next to the fundamental shows as its
     own bar), then the whole band up to Nyquist."""
@@ -244,18 +388,18 @@ def _spectrum(out, spec, name, x, dt):
     fig, axes = plt.subplots(2, 1, figsize=(9, 7.2))
     if a1 > 0:
         y = np.maximum(100 * a / a1, floor)
-        unit = f"% of fundamental {a1:.3g}"
+        unit = f"% of the fundamental, {a1:.4g} {unit_of_x}".rstrip()
         fm = m.fundamental_frequency(x, dt, f1)
         title = (f"spectrum of {name}: {_figure_text(m.thd, 'THD(2..50)', x, dt, f1)}, "
                  f"{_figure_text(m.thd_full, 'full band', x, dt, f1)}\n"
                  f"window {x.size * dt * 1e3:.4g} ms = {k1} periods of {f1:g} Hz "
-                 f"(bins {1 / (x.size * dt):.4g} Hz); fundamental measured at {fm:.6g} Hz "
+                 f"(bins {1 / (x.size * dt):.4g} Hz); fundamental {a1:.4g} {unit_of_x} at {fm:.6g} Hz "
                  f"({(fm - f1) * x.size * dt:+.2g} bins)")
         top = 200.0
     else:  # no fundamental (a controller that never switched): absolute amplitudes, no THD
         y = np.maximum(a, 1e-9)
         floor = 1e-9
-        unit = "A"
+        unit = unit_of_x or "-"
         title = f"spectrum of {name}: no fundamental, THD undefined"
         top = max(2 * float(y.max()), 1e-8)
     for ax, upto, lw in ((axes[0], zoom, None), (axes[1], f.size - 1, 0.6)):
@@ -281,7 +425,7 @@ def _spectrum(out, spec, name, x, dt):
         ax.set_ylabel(f"amplitude ({unit})")
         ax.set_xlabel("frequency (Hz)")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     axes[0].set_title(title, fontsize=10)
     return save(fig, out / "spectrum.png")
 
@@ -333,7 +477,21 @@ def redraw(run_dir: Path, skipped: list[str] | None = None) -> list[Path]:
     grid = grid_rows(data, step)  # what cosim run drew from: no edge rows, no off-grid last row
     title = info.get("scenario") or Path(str(info.get("config_file", "run"))).stem
     reasons: list[str] = []
-    paths = draw(run_dir, spec, columns, grid, title=title, plots=plots, all_rows=data, skipped=reasons)
+    def shown(v):
+        return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+    events = [(float(e["at_s"]), f"{e.get('set')} = {shown(e.get('value'))}") for e in info.get("events") or []
+              if isinstance(e, dict) and isinstance(e.get("at_s"), (int, float))]
+    around = None
+    if events:
+        at = min(a for a, _ in events)
+        f1 = spec.get("f1") if isinstance(spec.get("f1"), (int, float)) else None
+        t = grid[:, 0]
+        before, after = (2 / f1, 3 / f1) if f1 else (((t[-1] - t[0]) / 20),) * 2 if len(t) else (0, 0)
+        around = (columns, grid[(t >= at - before) & (t <= at + after)])
+    units = info.get("units") if isinstance(info.get("units"), dict) else {}
+    paths = draw(run_dir, spec, columns, grid, title=title, plots=plots, all_rows=data, skipped=reasons,
+                 units=units, events=sorted(events), around=around)
     if not paths:
         raise ConfigError(f"not drawn: {not_drawn(reasons)}", str(run_dir), "plots")
     if skipped is not None:

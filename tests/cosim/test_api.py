@@ -68,3 +68,12 @@ def test_build_and_export(tmp_path, built):
     archive = cosim.export_ssp("vsi-rl-fcs", tmp_path / "s.ssp", stop_time=0.01)
     r = cosim.simulate(str(archive), tmp_path / "ssp-run", plots=False)
     assert r.status == "ok" and r.units["plant.ia"] == "A"
+
+
+def test_no_submodule_shadows_an_api_function():
+    """``import cosim.X`` binds ``cosim.X`` to the module: no module of cosim/ may share a
+    name with a function of the API (cosim.sweep was a module once)."""
+    import pkgutil
+
+    modules = {m.name for m in pkgutil.iter_modules(cosim.__path__)}
+    assert modules & set(cosim.__all__) == set()

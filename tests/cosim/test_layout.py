@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("cosim", "fmus", "plants", "controllers")
 # a room imports rooms of its own level or below, never above (DESIGN.md)
-LEVEL = {"cosim.engine": 0, "cosim.analysis": 1, "cosim.interop": 2, "cosim.experiment": 3, "cosim.show": 3,
+LEVEL = {"cosim.engine": 0, "cosim.analysis": 1, "cosim.interop": 2, "cosim.experiment": 3, "cosim.describe": 3,
          "cosim.reference": 3,
          "cosim.sweeps": 4, "cosim.papers": 5, "cosim.api": 6, "cosim.cli": 7}
 

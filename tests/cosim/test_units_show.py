@@ -81,7 +81,7 @@ def test_show_lists_the_knobs(capsys):
     assert "[--set Ts=300us] controller sample time ([Rojas] Table II: 100, 300, 500, 700 us)" in ts
     assert "  record_step  2.5e-05  s     = $plant_step; s: the result grid" in out
     for part in ("instances", "  plant  vsi_rl (built-in)   25 us", "  ctrl.Sa -> plant.Sa", "events\n  (none)",
-                 "record\n  every 25 us: every output of every FMU", "  current = plant.ia", "  window = 0.0004"):
+                 "record\n  every 25 us: every output of every FMU", "  current = plant.ia", "  window = 0.002"):
         assert part in out, part
 
 
