@@ -566,7 +566,7 @@ def _client(workers: int, scheduler: str | None):
 
 def run_points(points: list[Point], out: Path, workers: int | None = None,
                scheduler: str | None = None, plots: bool = False, progress: bool = True,
-               stream=None, title: str | None = None) -> list[dict]:
+               stream=None, title: str | None = None, sweep_plot: bool = True) -> list[dict]:
     """Run ``points`` (skipping complete ones) and write ``out/sweep.csv``; return the rows.
 
     Before anything is written under ``out``: every point is checked
@@ -656,13 +656,14 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
     rows = [_row(p, records[p.id]) for p in points]
     out.mkdir(parents=True, exist_ok=True)
     write_table(out / "sweep.csv", rows)
-    from cosim.analysis import plots as sweep_plots
+    if sweep_plot:
+        from cosim.analysis import plots as sweep_plots
 
-    axes = list(dict.fromkeys(k for p in points for k in p.params))
-    units = checked[points[0].id][0].units if points else {}
-    drawn = sweep_plots.draw_sweep(out, rows, axes, units)
-    if isinstance(drawn, str):
-        print(f"sweep: sweep.png not drawn: {drawn}", file=stream)
+        axes = list(dict.fromkeys(k for p in points for k in p.params))
+        units = checked[points[0].id][0].units if points else {}
+        drawn = sweep_plots.draw_sweep(out, rows, axes, units)
+        if isinstance(drawn, str):
+            print(f"sweep: sweep.png not drawn: {drawn}", file=stream)
     return rows
 
 

@@ -409,7 +409,7 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
     _write_md(out / "compare.md", result)
     if plots and diffs:
         result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
-                                      plant_path.name))
+                                      plant_path.name, a.get("units") or {}))
     return result
 
 
@@ -471,10 +471,14 @@ def _write_md(path: Path, r: dict) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name: str) -> Path:
-    """The mapped outputs of the instance (ours solid, theirs dashed) and what the largest
-    differing controller signals did, over the last 20 % of the run."""
-    from cosim.analysis.plots import plt, save
+def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name: str,
+             units: dict | None = None) -> Path:
+    """The mapped outputs of the instance (ours solid, theirs dashed, in our units: ``units``
+    from our run.json) and what the largest differing controller signals did, over the
+    last 20 % of the run."""
+    from cosim.analysis.plots import _discrete, _integer_axis, _outside_legend, plt, save
+
+    units = units or {}
 
     inst = pm.instance
     chosen = [p for p in pairs if p[0].startswith(inst + ".")][:4]
@@ -490,7 +494,11 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
         yb = db[wb, cb.index(b)]
         ax.plot(t[wa] * 1e3, da[wa, ca.index(a)], lw=1.0, label=f"ours: {a}")
         ax.plot(db[wb, 0] * 1e3, e.to_ours(yb) if e else yb, "--", lw=1.0, label=f"theirs: {b}")
-        ax.legend(fontsize=7, loc="upper right")
+        unit = units.get(a, "")
+        ax.set_ylabel(f"{a}\n[{unit}]" if unit else a, fontsize=8)
+        if _discrete(da[wa, ca.index(a)]):
+            _integer_axis(ax)
+        _outside_legend(ax)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time (ms)")
     fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), last 20 % of the run", fontsize=9)

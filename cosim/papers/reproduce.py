@@ -6,8 +6,8 @@ figures, their scenarios beside them) are lists of cases whose cells
 (:mod:`cosim.sweeps`: Dask, resumable, one folder per case under ``out/points``, their
 table in ``out/sweep.csv``); then ``table.csv`` (one row per cell of the paper's tables, so
 a cell reported under two definitions gets two rows: ``quantity,case,unit,paper,source,
-ours,verdict,note``) and ``table.md`` (the same with the comparison, and the notes) are
-written.
+ours,verdict,note``), ``table.md`` (the same with the comparison, and the notes) and
+``table.png`` (every quantity, ours beside the paper's, per case) are written.
 """
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, schedul
         points = [sweep.Point(i, case.scenario, case.sets, {"case": case.name}, case.name,
                               weight=case.weight) for i, case in enumerate(cases)]
         results = sweep.run_points(points, folder, workers=workers, scheduler=scheduler, plots=True,
-                                   progress=progress)
+                                   progress=progress, sweep_plot=False)   # table.png instead
         for p, case, res in zip(points, cases, results):
             if case.analyse and res.get("status") == "ok":
                 res.update(case.analyse(Path(folder) / "points" / p.id))
@@ -60,9 +60,47 @@ def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, schedul
         done += paper.followup(lambda cases, sub: run(cases, out / sub), done)
     rows = table_rows(paper, done)
     _write(out, paper, rows, Figures(done))
+    plot_table(out, paper, rows)
     if paper.plot:
         paper.plot(out, rows)
     return rows
+
+
+def plot_table(out: Path, paper: Paper, rows: list[dict]) -> Path | None:
+    """``table.png``: every quantity the paper gives a number for, ours beside the paper's
+    per case (ours green where within the tolerance, red where it diverges, grey where the
+    paper gives no number), so a reader sees at a glance where we match."""
+    from cosim.analysis.plots import plt, save
+
+    quantities = list(dict.fromkeys((r["quantity"], r["unit"]) for r in rows if r["paper"] is not None))
+    if not quantities:
+        return None
+    ncol = min(3, len(quantities))
+    nrow = -(-len(quantities) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.3 * nrow + 0.8), squeeze=False)
+    for ax in axes.flat[len(quantities):]:
+        ax.set_visible(False)
+    colour = {"within": "tab:green", "diverges": "tab:red"}
+    for ax, (q, unit) in zip(axes.flat, quantities):
+        mine = [r for r in rows if r["quantity"] == q and r["unit"] == unit]
+        x = range(len(mine))
+        ax.bar([i - 0.2 for i in x], [r["paper"] if r["paper"] is not None else 0 for r in mine], width=0.38,
+               color="0.7", label="paper")
+        ax.bar([i + 0.2 for i in x], [r["ours"] if r["ours"] is not None else 0 for r in mine], width=0.38,
+               color=[colour.get(r["verdict"], "0.35") for r in mine], label="ours")
+        for i, r in zip(x, mine):
+            if r["paper"] is None:
+                ax.annotate("no paper value", (i - 0.2, 0), fontsize=6, rotation=90, ha="center", va="bottom")
+            if r["ours"] is None:
+                ax.annotate("not computed", (i + 0.2, 0), fontsize=6, rotation=90, ha="center", va="bottom")
+        ax.set_xticks(list(x))
+        ax.set_xticklabels([r["case"] for r in mine], rotation=30, ha="right", fontsize=6)
+        ax.set_title(f"{q} [{unit}]" if unit else q, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes.flat[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 1.0))
+    fig.suptitle(f"{paper.title}: the paper's values (grey) and ours (green within the tolerance, "
+                 "red diverging)", fontsize=10)
+    return save(fig, Path(out) / "table.png")
 
 
 def table_rows(paper: Paper, done: list) -> list[dict]:

@@ -39,6 +39,7 @@ def test_files_one_row_per_cell_and_definition(table):
     assert len(data) == 1 + 2 * 4 * 8 + 1 + 4 * 2
     md = (out / "table.md").read_text()
     assert "## Notes" in md and "700 us" in md
+    assert (out / "table.png").stat().st_size > 10_000     # ours beside the paper's, drawn
 
 
 @pytest.mark.parametrize("ts", TS_US)

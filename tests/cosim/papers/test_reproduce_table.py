@@ -121,3 +121,20 @@ def test_span_reads_as_a_range():
     assert f.span(["a", "b"], "x") == "1.5-2.25"
     assert f.span(["a", "c"], "x") == "-0.3 to 1.5"
     assert f.span(["a", "missing"], "x") == "1.5" and f.span(["missing"], "x") == "n/a"
+
+
+@pytest.mark.parametrize("paper", papers(), ids=lambda p: p.key)
+def test_every_paper_draws_ours_beside_the_paper_s(tmp_path, monkeypatch, paper):
+    from cosim.analysis import plots
+
+    caught = {}
+    monkeypatch.setattr(plots, "save", lambda fig, path, dpi=110: caught.setdefault("fig", fig) and path)
+    rows = [{"quantity": c.quantity, "case": case.name, "unit": c.unit, "paper": c.paper,
+             "ours": None if c.paper is None else c.paper * 1.01, "verdict": "within" if c.paper else "n/a"}
+            for case in paper.cases for c in case.cells]
+    assert rp.plot_table(tmp_path, paper, rows) == tmp_path / "table.png"
+    shown = [ax for ax in caught["fig"].axes if ax.get_visible()]
+    # the quantities the paper gives a number for
+    assert len(shown) == len({(r["quantity"], r["unit"]) for r in rows if r["paper"] is not None})
+    heights = [p.get_height() for ax in shown for c in ax.containers for p in c.patches]
+    assert max(heights) > 0                       # the paper's and our bars are drawn
