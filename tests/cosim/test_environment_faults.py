@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -34,8 +35,11 @@ def read_only(tmp_path):
         yield d
 
 
+PROGRESS = re.compile(r"^[\w.-]+: \d+ % after [\d.]+ s \(eta [\d.]+ s\)$")   # a slow run's progress lines
+
+
 def lines(err):
-    out = [x for x in err.splitlines() if x.strip() and not x.startswith("note: ")]
+    out = [x for x in err.splitlines() if x.strip() and not x.startswith("note: ") and not PROGRESS.match(x)]
     assert "Traceback" not in err
     return out
 
