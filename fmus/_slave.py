@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import traceback
 from functools import partial
+from operator import itemgetter
 from xml.etree.ElementTree import Element, SubElement
 
 #: The FMI version of this copy: "2", or "3" (written by the builder for an FMI 3.0 build).
@@ -91,6 +92,9 @@ class CoreSlave(_Slave):
         self._units: dict[str, str] = {}
         self._depends: dict[str, tuple[str, ...]] = {}
         self._getters: dict[str, dict] = {}
+        self._grouped: dict[int, tuple[int, int]] = {}   # vr -> (group, index in its values)
+        self._group_fns: list = []
+        self._plans: dict = {}                             # (kind, vrs) -> the values function
         self._setters: dict[str, dict] = {}
         self._dirty = True
         self.core = None
@@ -160,6 +164,19 @@ class CoreSlave(_Slave):
             for j in range(n):
                 self.output(f"n_{key}_S{j + 1}", None, f"{what} of switch S{j + 1} since start",
                             lambda j=j, a=f"n_{key}": getattr(core, a)[j], kind=Integer)
+        # read together: both lists once per call, not a property per counter
+        names = [f"n_{key}_S{j + 1}" for key in ("on", "com") for j in range(n)]
+        self.group(names, lambda: (*core.n_on[:n], *core.n_com[:n]))
+
+    def group(self, names, values):
+        """Outputs read together: ``values()`` returns theirs in the order of ``names``; a
+        get of several of them calls it once (their own getters stay for single reads)."""
+        vrs = {v.name: v.value_reference for v in self.vars.values()}
+        gid = len(self._group_fns)
+        self._group_fns.append(values)
+        for i, name in enumerate(names):
+            self._grouped[vrs[name]] = (gid, i)
+        self._plans.clear()
 
     def _register(self, var, kind, unit, settable=True):
         self.register_variable(var, nested=False)
@@ -174,12 +191,47 @@ class CoreSlave(_Slave):
     # -- fast get/set: pythonfmu's loop type-checks every variable on every call, which is
     #    most of the cost of a plant step; a dict per type does the same check once per vr
     def _get(self, kind, vrs):
+        key = (kind, tuple(vrs))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(kind, key[1])
+        return plan()
+
+    def _plan(self, kind, vrs):
+        """A function returning the values of ``vrs``: each group they touch called once,
+        every other getter called, the values picked in order (cached per ``vrs``)."""
         try:
             getters = self._getters[kind]
-            return [getters[vr]() for vr in vrs]
+            singles = [getters[vr] for vr in vrs]
         except KeyError:
             raise TypeError(f"{self.instance_name}: a value reference in {list(vrs)} is not a "
                             f"{kind} variable") from None
+        groups = sorted({self._grouped[vr][0] for vr in vrs if vr in self._grouped})
+        if not groups or len(vrs) < 2:
+            return lambda: [g() for g in singles]
+        fns = [self._group_fns[g] for g in groups]
+        offset, at = {}, 0
+        for g in groups:
+            offset[g] = at
+            at += sum(1 for (gg, _) in self._grouped.values() if gg == g)
+        rest = [getters[vr] for vr in vrs if vr not in self._grouped]
+        order, k = [], at
+        for vr in vrs:
+            if vr in self._grouped:
+                g, i = self._grouped[vr]
+                order.append(offset[g] + i)
+            else:
+                order.append(k)
+                k += 1
+        pick = itemgetter(*order)
+
+        def values():
+            vals = []
+            for f in fns:
+                vals.extend(f())
+            vals.extend([g() for g in rest])
+            return list(pick(vals))
+        return values
 
     def _set(self, kind, vrs, values):
         try:
