@@ -208,6 +208,21 @@ def _gates(out, plots, columns, data, title, events=None):
     return [save(fig, out / "gates.png")]
 
 
+def _draw_groups(axes, groups, t, data, col, shown, units, events, t0, t1, style):
+    """One axes per group of signals over the rows ``shown``: traces (``style(name)``: the
+    line's keywords), the unit label, integer ticks for discrete signals, the legend beside
+    the data, the events marked (named on the first axes)."""
+    for k, (ax, group) in enumerate(zip(axes, groups)):
+        for name in group:
+            _trace(ax, t[shown] * 1e3, data[shown, col[name]], name, **style(name))
+        ax.set_ylabel(_unit_label(group, units), fontsize=8)
+        if all(_discrete(data[shown, col[n]]) for n in group):
+            _integer_axis(ax)
+        ax.grid(alpha=0.3)
+        _outside_legend(ax)
+        _mark_events(ax, events, t0, t1, k == 0)
+
+
 def _panels(out, plots, columns, data, title, units=None, events=None):
     col = {c: i for i, c in enumerate(columns)}
     panels = [[n for n in panel if n in col] for panel in plots["panels"]]
@@ -221,16 +236,8 @@ def _panels(out, plots, columns, data, title, units=None, events=None):
     shown = (t >= t0) & (t <= t1)
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.9 * len(panels) + 0.8), sharex=True,
                              squeeze=False)
-    units = units or {}
-    for k, (ax, panel) in enumerate(zip(axes[:, 0], panels)):
-        for name in panel:
-            _trace(ax, t[shown] * 1e3, data[shown, col[name]], name, lw=0.8)
-        ax.set_ylabel(_unit_label(panel, units), fontsize=8)
-        if all(_discrete(data[shown, col[n]]) for n in panel):
-            _integer_axis(ax)
-        ax.grid(alpha=0.3)
-        _outside_legend(ax)
-        _mark_events(ax, events, t0, t1, k == 0)
+    _draw_groups(axes[:, 0], panels, t, data, col, shown, units or {}, events, t0, t1,
+                 lambda name: {"lw": 0.8})
     what = f"{t0 * 1e3:.4g} to {t1 * 1e3:.4g} ms"
     axes[0, 0].set_title(f"{title}: {what}" if title else what)
     axes[-1, 0].set_xlabel("time (ms)")
@@ -347,17 +354,9 @@ def _around_event(out, spec, plots, around, title, units, events):
     if np.count_nonzero(shown) < 2:
         return f"the record holds fewer than two rows around the event at {at:g} s"
     fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.8 * len(groups) + 0.8), sharex=True, squeeze=False)
-    for k, (ax, group) in enumerate(zip(axes[:, 0], groups)):
-        for name in group:
-            ref = spec and spec.get("reference") and name in _siblings(spec["reference"], columns)
-            _trace(ax, t[shown] * 1e3, data[shown, col[name]], name, lw=0.7 if ref else 0.9,
-                   **({"color": "k", "ls": "--"} if ref else {}))
-        ax.set_ylabel(_unit_label(group, units), fontsize=8)
-        if all(_discrete(data[shown, col[n]]) for n in group):
-            _integer_axis(ax)
-        ax.grid(alpha=0.3)
-        _outside_legend(ax)
-        _mark_events(ax, events, t0, t1, k == 0)
+    refs = set(_siblings(spec["reference"], columns)) if spec and spec.get("reference") else set()
+    _draw_groups(axes[:, 0], groups, t, data, col, shown, units, events, t0, t1,
+                 lambda name: {"lw": 0.7, "color": "k", "ls": "--"} if name in refs else {"lw": 0.9})
     head = f"around the first event, at {at * 1e3:.4g} ms ({what})"
     axes[0, 0].set_title(f"{title}: {head}" if title else head)
     axes[-1, 0].set_xlabel("time (ms)")
