@@ -29,7 +29,7 @@ def points(stop=None):
 
 def once(workers: int, plots: bool, out: Path, stop=None) -> tuple[float, float]:
     t0 = time.perf_counter()
-    rows = sweep.run_points(points(stop), out, workers=workers, plots=plots, progress=False)
+    rows = sweep.run_points(points(stop), out, workers=workers, plots=plots, progress=False, sweep_plot=False)
     wall = time.perf_counter() - t0
     assert all(r["status"] == "ok" for r in rows)
     return wall, sum(r["wall_s"] for r in rows)
