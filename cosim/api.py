@@ -36,22 +36,48 @@ from pathlib import Path
 from cosim.engine.errors import ConfigError
 
 
-def _value(v) -> str:
-    """A keyword argument as a ``--set`` value."""
-    if isinstance(v, bool):
+def _value(v, key: str = "") -> str:
+    """A keyword argument as a ``--set`` value (numpy numbers as Python ones)."""
+    import numbers
+
+    where = f"{key}: " if key else ""
+    import numpy as np
+
+    if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (int, str)):
+    if isinstance(v, numbers.Integral):
+        v = int(v)
+        if abs(v) >= 2**63:
+            raise ConfigError(f"{where}expected an integer within 64 bits, got one of {v.bit_length()} bits")
         return str(v)
-    raise ConfigError(f"expected a number, a string or a bool, got {v!r:.60}")
+    if isinstance(v, numbers.Real):
+        return repr(float(v))
+    if isinstance(v, str):
+        return v
+    raise ConfigError(f"{where}expected a number, a string or a bool, got {v!r:.60}")
 
 
 def _sets(variables: dict, start: dict | None, sets) -> list[str]:
+    if isinstance(sets, str) or not all(isinstance(x, str) for x in (sets or ())):
+        raise ConfigError(f"sets: expected a list of 'NAME=VALUE' strings, got {sets!r:.60}")
+    if start is not None and not isinstance(start, dict):
+        raise ConfigError(f"start: expected a dict of 'instance.variable': value, got {start!r:.60}")
     out = list(sets or ())
-    out += [f"{k}={_value(v)}" for k, v in variables.items()]
-    out += [f"{k}={_value(v)}" for k, v in (start or {}).items()]
+    out += [f"{k}={_value(v, k)}" for k, v in variables.items()]
+    out += [f"{k}={_value(v, k)}" for k, v in (start or {}).items()]
     return out
+
+
+def _config(config) -> str:
+    if not isinstance(config, (str, Path)) or not str(config):
+        raise ConfigError(f"expected a scenario name, a CONFIG.toml or a SYSTEM.ssp, got {config!r:.60}")
+    return str(config)
+
+
+def _fmi(fmi) -> int:
+    if fmi not in (2, 3) or isinstance(fmi, bool):
+        raise ConfigError(f"fmi: expected 2 or 3, got {fmi!r:.20}")
+    return int(fmi)
 
 
 class Result:
@@ -102,7 +128,7 @@ def load(config: str = "vsi-rl-fcs", start: dict | None = None, sets=(), **varia
     """The checked :class:`~cosim.engine.config.Config` of a scenario, ``.toml`` or ``.ssp``."""
     from cosim import experiment
 
-    return experiment.load(config, _sets(variables, start, sets))
+    return experiment.load(_config(config), _sets(variables, start, sets))
 
 
 def simulate(config: str = "vsi-rl-fcs", out=None, *, start: dict | None = None, sets=(), fmi: int = 2,
@@ -117,7 +143,8 @@ def simulate(config: str = "vsi-rl-fcs", out=None, *, start: dict | None = None,
     """
     from cosim import experiment
 
-    cfg = experiment.load(config, _sets(variables, start, sets))
+    _fmi(fmi)
+    cfg = experiment.load(_config(config), _sets(variables, start, sets))
     return run(cfg, out, fmi=fmi, plots=plots, timeout=timeout, overwrite=overwrite, strict=strict)
 
 
@@ -127,8 +154,14 @@ def run(cfg, out=None, *, fmi: int = 2, plots: bool = True, timeout: float | Non
     result keeps); ``progress(t, stop)`` and ``on_build(name, path)`` are called as the run
     goes (``on_build(name, None)`` when a built-in FMU starts building; ``cosim run`` prints
     them). The config's extracted files are released after."""
+    import math
+
     from cosim import experiment
 
+    _fmi(fmi)
+    if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
+                                or not math.isfinite(timeout) or timeout <= 0):
+        raise ConfigError(f"timeout: expected wall seconds > 0, got {timeout!r:.40}")
     keep = None
     if out is None:
         keep = tempfile.TemporaryDirectory(prefix="cosim-run-")
@@ -153,12 +186,22 @@ def sweep(config: str, grid: dict | None = None, zip: dict | None = None, out=No
 
     from cosim import sweeps as sw
 
-    def axes(table):
-        return [f"{k}={','.join(_value(v) for v in vs)}" for k, vs in (table or {}).items()]
+    def axes(table, what):
+        if table is not None and not isinstance(table, dict):
+            raise ConfigError(f"{what}: expected a dict of name: [values], got {table!r:.60}")
+        out = []
+        for k, vs in (table or {}).items():
+            if isinstance(vs, (str, bytes)) or not hasattr(vs, "__iter__"):
+                raise ConfigError(f"{what}[{k!r}]: expected a list of values, got {vs!r:.60}")
+            texts = [_value(v, k) for v in vs]
+            if not texts or any("," in t for t in texts):
+                raise ConfigError(f"{what}[{k!r}]: expected a non-empty list of values without commas, got {vs!r:.60}")
+            out.append(f"{k}={','.join(texts)}")
+        return out
 
     if not grid and not zip:
         raise ConfigError("expected at least one grid or zip axis", key="grid")
-    points = sw.grid_points(config, axes(grid), axes(zip), _sets(variables, start, sets))
+    points = sw.grid_points(_config(config), axes(grid, "grid"), axes(zip, "zip"), _sets(variables, start, sets))
     keep = None
     if out is None:
         keep = tempfile.TemporaryDirectory(prefix="cosim-sweep-")
@@ -188,7 +231,7 @@ def show(config: str = "vsi-rl-fcs", *, start: dict | None = None, sets=(), **va
     from cosim import experiment
     from cosim.describe import render
 
-    cfg = experiment.load(config, _sets(variables, start, sets))
+    cfg = experiment.load(_config(config), _sets(variables, start, sets))
     try:
         return render(cfg, experiment.config_files(cfg))
     finally:
@@ -201,6 +244,8 @@ def plot(run_dir) -> list[Path]:
     from cosim.analysis import plots
 
     d = Path(run_dir)
+    if not d.is_dir():
+        raise ConfigError(f"{d}: no such folder (expected a run or a sweep folder)")
     if (d / "sweep.csv").is_file() and not (d / "run.json").is_file():
         drawn = plots.redraw_sweep(d)
         if isinstance(drawn, str):
@@ -236,7 +281,7 @@ def export_osp(config: str, out, *, start: dict | None = None, sets=(), **variab
     from cosim import experiment
     from cosim.interop import osp
 
-    cfg = experiment.load(config, _sets(variables, start, sets))
+    cfg = experiment.load(_config(config), _sets(variables, start, sets))
     cfg.limits = False   # nothing runs here: the host that runs it decides
     try:
         mds = experiment.prepare(cfg)
@@ -247,13 +292,20 @@ def export_osp(config: str, out, *, start: dict | None = None, sets=(), **variab
 
 def build(names=None, out=None, fmi=(2,), force: bool = False) -> list[Path]:
     """``cosim build``: the built-in FMUs (all, or ``names``) for FMI versions ``fmi``."""
-    from fmus.builder import build_all
+    from fmus.builder import BUILTIN, build_all
 
-    return build_all(Path(out) if out else None, names, force=force, fmi=tuple(fmi))
+    names = [names] if isinstance(names, str) else names
+    versions = (fmi,) if isinstance(fmi, int) else tuple(fmi)
+    for v in versions:
+        _fmi(v)
+    for n in names or ():
+        if n not in BUILTIN:
+            raise ConfigError(f"unknown built-in FMU {n!r}; expected one of {', '.join(BUILTIN)}")
+    return build_all(Path(out) if out else None, names, force=force, fmi=versions)
 
 
 def export_ssp(config: str, out, *, start: dict | None = None, sets=(), **variables) -> Path:
     """``cosim export-ssp``: the system as an SSP 1.0 archive at ``out``."""
     from cosim import experiment
 
-    return experiment.export_ssp(experiment.load(config, _sets(variables, start, sets)), Path(out))
+    return experiment.export_ssp(experiment.load(_config(config), _sets(variables, start, sets)), Path(out))

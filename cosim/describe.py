@@ -49,10 +49,11 @@ def comments(files: list[Path]) -> tuple[dict, dict]:
             table = tomlkit.parse(Path(path).read_text(encoding="utf-8")).get("variables")
         except Exception:   # the loader has read it already: a file tomlkit refuses keeps no comments
             continue
-        if table is None:
+        body = getattr(getattr(table, "value", None), "body", None)
+        if body is None:   # dotted keys or a table split in parts: the values, without comments
             continue
         last = None
-        for key, item in table.value.body:
+        for key, item in body:
             if key is not None:
                 last = key.key
                 said[last] = item.trivia.comment.lstrip("#").strip()

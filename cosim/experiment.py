@@ -95,6 +95,11 @@ def extended(name: str, file: str) -> Path:
     """What ``extends = NAME`` in ``file`` names: a config path relative to ``file``, else a
     scenario."""
     p = Path(file).parent / name
+    if p.suffix == ".ssp":
+        raise ConfigError(f"{p}: an SSP archive cannot be extended (extend the config it was exported "
+                          "from, or a scenario)", file, "extends")
+    if p.is_dir():
+        raise ConfigError(f"{p} is a folder; expected a scenario name or a config file", file, "extends")
     if p.suffix == ".toml" or "/" in name:
         if not p.is_file():
             raise ConfigError(f"config file not found: {p}", file, "extends")

@@ -383,7 +383,7 @@ def read_chain(path: Path, resolve=None) -> tuple[dict, list[Path]]:
         for f in table.get("fmus", []) if isinstance(table.get("fmus"), list) else []:
             fmu = f.get("fmu") if isinstance(f, dict) else None   # a path: relative to the file naming it
             if isinstance(fmu, str) and (fmu.endswith(".fmu") or "/" in fmu) and not Path(fmu).is_absolute():
-                f["fmu"] = str(base.parent / fmu)
+                f["fmu"] = str(base.resolve().parent / fmu)
         tables.append(table)
     merged = {k: v for k, v in tables[-1].items() if k != "extends"}
     for table, file in zip(reversed(tables[:-1]), reversed(chain[:-1])):

@@ -77,3 +77,30 @@ def test_no_submodule_shadows_an_api_function():
 
     modules = {m.name for m in pkgutil.iter_modules(cosim.__path__)}
     assert modules & set(cosim.__all__) == set()
+
+
+@pytest.mark.parametrize("call,said", [
+    (lambda: cosim.load("vsi-rl-fcs", delay=10**5000), "delay: expected an integer within 64 bits"),
+    (lambda: cosim.load("vsi-rl-fcs", start=[("plant.R", 1)]), "start: expected a dict"),
+    (lambda: cosim.load("vsi-rl-fcs", sets="Ts=300us"), "sets: expected a list of 'NAME=VALUE' strings"),
+    (lambda: cosim.load(None), "expected a scenario name, a CONFIG.toml or a SYSTEM.ssp, got None"),
+    (lambda: cosim.simulate("vsi-rl-fcs", fmi=4), "fmi: expected 2 or 3, got 4"),
+    (lambda: cosim.simulate("vsi-rl-fcs", timeout=-1), "timeout: expected wall seconds > 0, got -1"),
+    (lambda: cosim.plot("/nonexistent/run"), "no such folder"),
+    (lambda: cosim.build("nonesuch"), "unknown built-in FMU 'nonesuch'"),
+    (lambda: cosim.sweep("vsi-rl-fcs", grid={"I_ref": "12"}), "grid['I_ref']: expected a list of values"),
+    (lambda: cosim.sweep("vsi-rl-fcs", grid={"Ts": ["100us,300us"]}), "without commas"),
+    (lambda: cosim.show("vsi-rl-fcs", Ts="1e5000000us"), "overflows"),
+])
+def test_bad_arguments_are_config_errors(call, said):
+    """Found by a hostile-input probe: each was a raw TypeError, ValueError or a wrong run."""
+    with pytest.raises(ConfigError) as e:
+        call()
+    assert said in str(e.value)
+
+
+def test_numpy_numbers_are_numbers():
+    import numpy as np
+
+    c = cosim.load("vsi-rl-fcs", Ts=np.float64(3e-4), delay=np.int64(1), two_step=np.bool_(True))
+    assert (c.variables["Ts"], c.variables["delay"], c.variables["two_step"]) == (3e-4, 1, True)

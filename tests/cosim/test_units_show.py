@@ -188,3 +188,40 @@ def test_inspect_has_a_variability_column(capsys, built):
     assert lines[head].split() == ["name", "causality", "variability", "type", "unit", "start", "description"]
     row = {line.split()[0]: line.split() for line in lines[head + 2:]}
     assert row["R"][1:3] == ["parameter", "tunable"] and row["Sa"][1:3] == ["input", "discrete"]
+
+
+def test_units_found_by_the_probe(tmp_path):
+    """The Greek mu as the micro sign, kNm, ASCII digits only, and show on a config whose
+    [variables] tomlkit cannot keep comments for."""
+    assert experiment.load("vsi-rl-fcs", ["Ts=100μs"]).variables["Ts"] == 100e-6      # U+03BC
+    assert experiment.load("pmsm-torque-step", ["Te0=0.01kNm"]).variables["Te0"] == 10.0
+    with pytest.raises(ConfigError):
+        experiment.load("vsi-rl-fcs", ["Ts=１００us"])          # full-width digits: not a number here
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('extends = "vsi-rl-fcs"\nvariables.Ts = 200e-6\n')
+    from cosim.describe import render
+
+    c = experiment.load(str(cfg))
+    assert "Ts           0.0002   s" in render(c, experiment.config_files(c))
+
+
+def test_extends_of_a_folder_or_an_archive_is_refused(tmp_path):
+    (tmp_path / "d").mkdir()
+    (tmp_path / "a.ssp").write_bytes(b"PK")
+    for target, said in (("d", "is a folder"), ("a.ssp", "an SSP archive cannot be extended")):
+        cfg = tmp_path / "c.toml"
+        cfg.write_text(f'extends = "{target}"\n')
+        with pytest.raises(ConfigError) as e:
+            experiment.load(str(cfg))
+        assert e.value.key == "extends" and said in str(e.value)
+
+
+def test_a_relative_fmu_path_two_extends_down_from_another_folder(tmp_path, built, monkeypatch):
+    (tmp_path / "rel" / "sub").mkdir(parents=True)
+    shutil.copy(built["vsi_rl"], tmp_path / "rel" / "sub" / "plant.fmu")
+    (tmp_path / "rel" / "sub" / "base.toml").write_text(
+        'extends = "vsi-rl-fcs"\n[[fmus]]\nname = "plant"\nfmu = "plant.fmu"\n')
+    (tmp_path / "rel" / "child.toml").write_text('extends = "sub/base.toml"\n')
+    monkeypatch.chdir(tmp_path)
+    c = experiment.load("rel/child.toml")
+    assert Path(c.fmu("plant").path).resolve() == (tmp_path / "rel" / "sub" / "plant.fmu").resolve()
