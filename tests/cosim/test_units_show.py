@@ -225,3 +225,10 @@ def test_a_relative_fmu_path_two_extends_down_from_another_folder(tmp_path, buil
     monkeypatch.chdir(tmp_path)
     c = experiment.load("rel/child.toml")
     assert Path(c.fmu("plant").path).resolve() == (tmp_path / "rel" / "sub" / "plant.fmu").resolve()
+
+
+def test_stop_time_of_an_archive_takes_a_suffix(tmp_path, built):
+    archive = experiment.export_ssp(experiment.load("vsi-rl-fcs", ["stop_time=0.01"]), tmp_path / "s.ssp")
+    c = experiment.load(str(archive), ["stop_time=20ms"])
+    assert c.stop == experiment.load(str(archive), ["stop_time=0.02"]).stop == 20_000_000
+    assert c.echo == ["--set stop_time=20ms: stop_time = 0.02 s"]

@@ -77,8 +77,8 @@ class Reader(SsvReader, AnnotationReader):
         self.check_sets(sets, ann, stop, experiment)
         fmus_raw, mds, by_name = self.fmus(comps, base, base_loc)
         self.start_values(comps, fmus_raw, system_params, sets, mds)
-        raw = {"stop_time": "$stop_time", "variables": {"stop_time": stop}, "fmus": fmus_raw,
-               "connections": self.connections(connections, by_name)}
+        raw = {"stop_time": "$stop_time", "variables": {"stop_time": stop}, "units": {"stop_time": "s"},
+               "fmus": fmus_raw, "connections": self.connections(connections, by_name)}
         if system.get("description"):
             raw["description"] = system.get("description")
         self.apply_annotation(ann, raw, by_name)
