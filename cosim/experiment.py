@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.analysis import figures
-from cosim.analysis.spec import columns_needed, plot_references
+from cosim.analysis.spec import columns_needed, event_span, plot_references
 from cosim.engine import archive
 from cosim.engine import check as engine_check
 from cosim.engine import config
@@ -435,13 +435,11 @@ class _Record:
             self.whole = (wc, keep(wd))
         self.around = None   # the rows around the first event (event.png)
         if cfg.events and len(t):
-            at = cfg.t(min(e.at for e in cfg.events))
-            f1 = cfg.metrics.get("f1") if isinstance(cfg.metrics.get("f1"), (int, float)) else None
-            before, after = (2 / f1, 3 / f1) if f1 else ((t[-1] - t[0]) / 20,) * 2
-            start = max(int(np.searchsorted(t, at - before, side="left")) - 1, 0)
+            span = event_span(cfg.t(min(e.at for e in cfg.events)), cfg.metrics, float(t[0]), float(t[-1]))
+            start = max(int(np.searchsorted(t, span[0], side="left")) - 1, 0)
             ac, ad = read_csv(path, columns_needed(cfg.metrics, plots, cfg.file), start)
             ad = keep(ad)
-            self.around = (ac, ad[ad[:, 0] <= at + after])
+            self.around = (ac, ad[ad[:, 0] <= span[1]], span)
 
     @staticmethod
     def _first_row(metrics: dict, plots: dict, t, t_grid) -> int:

@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cosim.analysis import metrics as m  # noqa: E402
-from cosim.analysis.spec import DEFAULT_WINDOW_S, phases  # noqa: E402
+from cosim.analysis.spec import DEFAULT_WINDOW_S, event_span, phases  # noqa: E402
 
 
 def save(fig, path: Path, dpi: int = 110) -> Path:
@@ -327,10 +327,9 @@ def _waveforms(out, spec, columns, data, title, units=None, events=None):
 
 
 def _around_event(out, spec, plots, around, title, units, events):
-    """``event.png``: the signals of currents.png (else the panels') around the first event:
-    two fundamental periods before it and three after (without a fundamental, a twentieth
-    of the run either side)."""
-    columns, data = around
+    """``event.png``: the signals of currents.png (else the panels') around the first event,
+    over ``around = (columns, rows, span)`` (:func:`cosim.analysis.spec.event_span`)."""
+    columns, data, (t0, t1) = around
     col = {c: i for i, c in enumerate(columns)}
     if spec and spec.get("current") in col:
         groups = [[n for n in _siblings(spec["current"], columns)]
@@ -346,10 +345,6 @@ def _around_event(out, spec, plots, around, title, units, events):
         return why
     t = data[:, 0]
     at, what = events[0]
-    if spec and spec.get("f1"):
-        t0, t1 = at - 2 / spec["f1"], at + 3 / spec["f1"]
-    else:
-        t0, t1 = at - (t[-1] - t[0]) / 20, at + (t[-1] - t[0]) / 20
     shown = (t >= t0) & (t <= t1)
     if np.count_nonzero(shown) < 2:
         return f"the record holds fewer than two rows around the event at {at:g} s"
@@ -482,12 +477,10 @@ def redraw(run_dir: Path, skipped: list[str] | None = None) -> list[Path]:
     events = [(float(e["at_s"]), f"{e.get('set')} = {shown(e.get('value'))}") for e in info.get("events") or []
               if isinstance(e, dict) and isinstance(e.get("at_s"), (int, float))]
     around = None
-    if events:
-        at = min(a for a, _ in events)
-        f1 = spec.get("f1") if isinstance(spec.get("f1"), (int, float)) else None
+    if events and len(grid):
         t = grid[:, 0]
-        before, after = (2 / f1, 3 / f1) if f1 else (((t[-1] - t[0]) / 20),) * 2 if len(t) else (0, 0)
-        around = (columns, grid[(t >= at - before) & (t <= at + after)])
+        span = event_span(min(a for a, _ in events), spec, float(t[0]), float(t[-1]))
+        around = (columns, grid[(t >= span[0]) & (t <= span[1])], span)
     units = info.get("units") if isinstance(info.get("units"), dict) else {}
     paths = draw(run_dir, spec, columns, grid, title=title, plots=plots, all_rows=data, skipped=reasons,
                  units=units, events=sorted(events), around=around)

@@ -85,3 +85,14 @@ def columns_needed(metrics: dict, plots: dict, file: str = "") -> list[str]:
         if isinstance(metrics.get(key), str):
             names += phases(metrics[key])
     return list(dict.fromkeys(names))
+
+
+def event_span(at: float, metrics: dict, t_first: float, t_last: float) -> tuple[float, float]:
+    """``event.png``'s span around the first event at ``at`` (s): two fundamental periods
+    before it and three after (``[metrics] f1``), without a fundamental a twentieth of the
+    run (``t_first`` to ``t_last``) either side."""
+    f1 = metrics.get("f1") if isinstance(metrics, dict) else None
+    if isinstance(f1, (int, float)) and not isinstance(f1, bool) and f1 > 0:
+        return at - 2 / f1, at + 3 / f1
+    d = (t_last - t_first) / 20
+    return at - d, at + d

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.analysis import plots
+from cosim.analysis.spec import event_span
 
 
 @pytest.fixture
@@ -33,7 +34,7 @@ def run(tmp_path, n=4001, fast=False):
 def test_units_integer_axes_legends_events_and_the_event_window(tmp_path, caught):
     cols, data = run(tmp_path)
     drawn = plots.draw(tmp_path, {}, cols, data, title="t", plots={"panels": [["a.x"], ["a.mode"]]},
-                       units={"a.x": "A", "a.mode": ""}, events=[(0.5, "a.u = 1")], around=(cols, data))
+                       units={"a.x": "A", "a.mode": ""}, events=[(0.5, "a.u = 1")], around=(cols, data, event_span(0.5, {}, 0.0, 1.0)))
     assert [p.name for p in drawn] == ["timeseries.png", "event.png"]
     ax_x, ax_mode = caught["timeseries.png"].axes
     assert ax_x.get_ylabel() == "[A]" and ax_mode.get_ylabel() == ""
