@@ -116,9 +116,7 @@ class Result:
     def plot(self) -> list[Path]:
         """Draw the scenario's plots into :attr:`run_dir` (as ``cosim plot``); their paths.
         A plot the run cannot fill is left out, as ``cosim run`` does."""
-        from cosim.analysis import plots
-
-        return [Path(p) for p in plots.redraw(self.run_dir, [])]
+        return plot(self.run_dir)
 
     def __repr__(self) -> str:
         return f"Result({self.info.get('scenario') or self.info.get('config_file')!r}, {self.status}, {self.run_dir})"
@@ -238,9 +236,10 @@ def show(config: str = "vsi-rl-fcs", *, start: dict | None = None, sets=(), **va
         experiment.release(cfg)
 
 
-def plot(run_dir) -> list[Path]:
-    """``cosim plot``: redraw a run folder's plots from its results.csv and run.json, or a
-    sweep folder's ``sweep.png`` from its sweep.csv."""
+def plot(run_dir, skipped: list[str] | None = None) -> list[Path]:
+    """``cosim plot``: redraw a run folder's plots from its results.csv and run.json (a plot
+    that cannot be drawn is left out, with its reason appended to ``skipped``), or a sweep
+    folder's ``sweep.png`` from its sweep.csv."""
     from cosim.analysis import plots
 
     d = Path(run_dir)
@@ -251,7 +250,10 @@ def plot(run_dir) -> list[Path]:
         if isinstance(drawn, str):
             raise ConfigError(f"{d}: sweep.png not drawn: {drawn}")
         return [drawn]
-    return Result(d).plot()
+    for need in ("run.json", "results.csv"):
+        if not (d / need).is_file():
+            raise ConfigError(f"{d}: no {need} (expected a folder written by cosim run)")
+    return [Path(p) for p in plots.redraw(d, [] if skipped is None else skipped)]
 
 
 def validate(fmu) -> list[str]:
@@ -275,16 +277,19 @@ def reproduce(paper: str, out=None, *, workers: int | None = None, scheduler: st
     return pd.DataFrame(rp.reproduce(paper, out, workers=workers, scheduler=scheduler))
 
 
-def export_osp(config: str, out, *, start: dict | None = None, sets=(), **variables) -> tuple[Path, list[str]]:
+def export_osp(config, out, *, start: dict | None = None, sets=(), on_build=None,
+               **variables) -> tuple[Path, list[str]]:
     """``cosim export-osp``: OspSystemStructure.xml and the FMUs in folder ``out``; returns
-    its path and the notes on what OSP cannot say."""
+    its path and the notes on what OSP cannot say. ``config``: a name or path, or a
+    loaded :class:`~cosim.engine.config.Config` (released after)."""
     from cosim import experiment
+    from cosim.engine.config import Config
     from cosim.interop import osp
 
-    cfg = experiment.load(_config(config), _sets(variables, start, sets))
+    cfg = config if isinstance(config, Config) else experiment.load(_config(config), _sets(variables, start, sets))
     cfg.limits = False   # nothing runs here: the host that runs it decides
     try:
-        mds = experiment.prepare(cfg)
+        mds = experiment.prepare(cfg, on_build=on_build)
         return osp.export_osp(cfg, mds, Path(out)), osp.check_osp(cfg, mds)
     finally:
         experiment.release(cfg)

@@ -278,20 +278,11 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    from cosim import api
     from cosim.analysis import plots
 
-    d = Path(args.run_dir)
-    if (d / "sweep.csv").is_file() and not (d / "run.json").is_file():   # a sweep folder
-        drawn = plots.redraw_sweep(d)
-        if isinstance(drawn, str):
-            raise ConfigError(f"{d}: sweep.png not drawn: {drawn}")
-        print(drawn)
-        return 0
-    for need in ("run.json", "results.csv"):
-        if not (d / need).is_file():
-            raise ConfigError(f"{d}: no {need} (expected a folder written by cosim run)")
     skipped: list[str] = []   # as cosim run: the plots that can be drawn are, the others say why
-    for path in plots.redraw(d, skipped):
+    for path in api.plot(args.run_dir, skipped):
         print(path)
     if skipped:
         _eprint(f"plots: not drawn: {plots.not_drawn(skipped)}")
@@ -370,20 +361,13 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export_osp(args) -> int:
-    from cosim import experiment
-    from cosim.interop import osp
+    from cosim import api
 
     out = out_folder(args.out, "-o")
-    cfg = _load(args.config, args.set)
-    cfg.limits = False   # nothing runs here: the host that runs it decides
-    try:
-        mds = experiment.prepare(cfg, on_build=_Building())
-        path = osp.export_osp(cfg, mds, out)
-        for note in osp.check_osp(cfg, mds):   # after the export: a failed one is its one line
-            _eprint(f"note: {note}")
-        print(path)
-    finally:
-        experiment.release(cfg)
+    path, notes = api.export_osp(_load(args.config, args.set), out, on_build=_Building())
+    for note in notes:   # after the export: a failed one is its one line
+        _eprint(f"note: {note}")
+    print(path)
     return 0
 
 

@@ -235,7 +235,9 @@ def _inputs(point: Point, hashes: dict | None = None, cfg=None) -> _Inputs:
         fmus[spec.name] = {"path": str(fmu), "hash": hashes[fmu]}
         paths[i] = fmu
     file = None if scenario and not paths else str(path.resolve())
-    return _Inputs(point.config, file, _text(path), scenario, list(point.sets), fmus, paths,
+    if ("text", path) not in hashes:   # one read of the config (and what it extends) per sweep
+        hashes[("text", path)] = _text(path)
+    return _Inputs(point.config, file, hashes[("text", path)], scenario, list(point.sets), fmus, paths,
                    hashes["core"])
 
 

@@ -42,7 +42,7 @@ def rows(path: Path) -> tuple[list[str], list[list[str]]]:
     return r[0], r[1:]
 
 
-def same_results(tmp_path: Path, name: str, sets: list[str], built, built3) -> None:
+def same_results(tmp_path: Path, name: str, sets: list[str]) -> None:
     infos = {}
     for fmi in (2, 3):
         cfg = experiment.load(name, sets)
@@ -74,7 +74,7 @@ def same_results(tmp_path: Path, name: str, sets: list[str], built, built3) -> N
 def test_fmi3_builds_give_the_same_results(tmp_path, built, built3, name):
     """Each shipped scenario for its shipped stop time (39 s for all twelve, both builds, on
     the 2-core machine of 2026-12-18: the master's runs are short, plots are not drawn)."""
-    same_results(tmp_path, name, [], built, built3)
+    same_results(tmp_path, name, [])
 
 
 def test_cli_builds_both_versions_and_refuses_others(tmp_path, capsys):
