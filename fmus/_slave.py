@@ -17,9 +17,10 @@ one place that fixes all of it is :meth:`CoreSlave.to_xml`.
 """
 from __future__ import annotations
 
+import collections
 import traceback
 from functools import partial
-from operator import itemgetter
+from operator import attrgetter, itemgetter
 from xml.etree.ElementTree import Element, SubElement
 
 #: The FMI version of this copy: "2", or "3" (written by the builder for an FMI 3.0 build).
@@ -198,39 +199,60 @@ class CoreSlave(_Slave):
         return plan()
 
     def _plan(self, kind, vrs):
-        """A function returning the values of ``vrs``: each group they touch called once,
-        every other getter called, the values picked in order (cached per ``vrs``)."""
+        """A function returning the values of ``vrs`` (cached per ``vrs``): each group they
+        touch called once, a run of outputs that are attributes of one object
+        (``partial(getattr, obj, name)``) read by one ``attrgetter``, every other getter
+        called; the values picked in order."""
         try:
             getters = self._getters[kind]
             singles = [getters[vr] for vr in vrs]
         except KeyError:
             raise TypeError(f"{self.instance_name}: a value reference in {list(vrs)} is not a "
                             f"{kind} variable") from None
-        groups = sorted({self._grouped[vr][0] for vr in vrs if vr in self._grouped})
-        if not groups or len(vrs) < 2:
+        if len(vrs) < 2:
             return lambda: [g() for g in singles]
-        fns = [self._group_fns[g] for g in groups]
-        offset, at = {}, 0
-        for g in groups:
-            offset[g] = at
-            at += sum(1 for (gg, _) in self._grouped.values() if gg == g)
-        rest = [getters[vr] for vr in vrs if vr not in self._grouped]
-        order, k = [], at
-        for vr in vrs:
+        sizes = collections.Counter(g for g, _ in self._grouped.values())
+        fetch, base, order, flat = [], {}, [], 0    # fetch: [kind, obj or fn, names]
+        for vr, g in zip(vrs, singles):
             if vr in self._grouped:
-                g, i = self._grouped[vr]
-                order.append(offset[g] + i)
+                gid, i = self._grouped[vr]
+                if gid not in base:
+                    base[gid] = flat
+                    fetch.append(["fn", self._group_fns[gid], None])
+                    flat += sizes[gid]
+                order.append(base[gid] + i)
+                continue
+            if isinstance(g, partial) and g.func is getattr and len(g.args) == 2 and not g.keywords:
+                obj, name = g.args
+                if fetch and fetch[-1][0] == "attr" and fetch[-1][1] is obj:
+                    fetch[-1][2].append(name)
+                else:
+                    fetch.append(["attr", obj, [name]])
             else:
-                order.append(k)
-                k += 1
-        pick = itemgetter(*order)
+                fetch.append(["fn", lambda g=g: (g(),), None])
+            order.append(flat)
+            flat += 1
+        fns = []
+        for how, f, names in fetch:
+            if how == "fn":
+                fns.append(f)
+            elif len(names) > 1:   # attrgetter of several names returns their tuple
+                fns.append(partial(attrgetter(*names), f))
+            else:
+                fns.append(lambda a=attrgetter(names[0]), o=f: (a(o),))
+        if order == list(range(flat)):
+            if len(fns) == 1:
+                one = fns[0]
+                return lambda: list(one())
+            pick = list
+        else:
+            pick = lambda vals, ig=itemgetter(*order): list(ig(vals))   # noqa: E731
 
         def values():
             vals = []
             for f in fns:
-                vals.extend(f())
-            vals.extend([g() for g in rest])
-            return list(pick(vals))
+                vals += f()
+            return pick(vals)
         return values
 
     def _set(self, kind, vrs, values):

@@ -675,34 +675,40 @@ class Master:
 
     def _fast_forward(self, c: "_Clock", x: _Inst) -> None:
         """A lone FMU stepping on its own (a plant between two samples of its controller)
-        whose outputs nobody reads before its next steps, with no row, event or other FMU
-        due: stepped in a tight loop without the general bookkeeping."""
+        whose outputs no other FMU reads before its next steps, with no event or other FMU
+        due: stepped in a tight loop without the general bookkeeping. Result rows on the way
+        are recorded in the loop (its outputs read, the others' unchanged since their
+        steps), with the reads and the order of the general loop."""
         t, stop, rec_next, events = c.t, c.stop, c.rec_next, c.events
-        lim = stop if stop < rec_next else rec_next
+        lim = stop
         if c.ev < len(events) and events[c.ev].at < lim:
             lim = events[c.ev].at
-        for i in c.insts:
+        for i in c.insts:   # x's targets among them: nobody reads x before lim
             if i is not x and i.next < lim:
                 lim = i.next
-        cut = rec_next
-        for tg in x.targets:
-            if tg.next < cut:
-                cut = tg.next
-        if cut > lim:
-            cut = lim
         xs, tick, note = x.step, c.tick, self.note
         comp, do_step, h = x.comp, x.do_step, x.h
-        note[0], note[1] = x.index, _DOSTEP
-        while t + xs <= cut and t < lim:
-            note[2] = t
+        rec_step, record, read = c.rec_step, c.record, self._read
+        read_at = -1
+        while t < lim:
+            if t == rec_next:   # a row: the values in effect at t
+                self.t_ticks = note[2] = t
+                read(x)
+                read_at = t
+                record(t * tick)
+                rec_next += rec_step
+            if t + xs > lim:
+                break
+            note[0], note[1], note[2] = x.index, _DOSTEP, t
             s = do_step(comp, t * tick, h, 1)
             if s:
                 self.t_ticks = t
                 self._check(s, x, "fmi2DoStep")
             t += xs
             c.n_fast += 1
-        x.end = x.next = t
-        c.t = t
+        x.next = t
+        x.end = None if read_at == t else t   # its outputs at t are read already
+        c.t, c.rec_next = t, rec_next
 
     def _report(self, c: "_Clock") -> None:
         """Progress (called every 1024 master times), at most twice a second."""
