@@ -36,6 +36,21 @@ def raw(fmu, function: str):
     return fmu._functions[function]
 
 
+_BARE = ctypes.CFUNCTYPE(ctypes.c_int)
+
+
+def bare(fmu, function: str):
+    """``function`` of a loaded FMI 2.0 library without ctypes' per-call argument
+    conversion, for the master's hot get and set calls (0.6 us of 2.6 us per call on
+    our FMUs here). Every argument must then be a ctypes object of the C type: a
+    ``c_void_p`` component, a ``c_uint`` array, a ``c_size_t`` count and a value array.
+    None when ``fmu`` has no such function (the FMI 3.0 adapter's Python wrappers)."""
+    f = fmu._functions.get(function)
+    if not isinstance(f, ctypes._CFuncPtr):
+        return None
+    return _BARE(ctypes.cast(f, ctypes.c_void_p).value)
+
+
 def read_fmu(path):
     """The model description of an FMI 2.0 or 3.0 co-simulation FMU, FMI 3.0 types given
     the names the master knows (:func:`cosim.engine.fmi3.normalise`); ValueError saying why not."""

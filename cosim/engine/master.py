@@ -57,7 +57,7 @@ from cosim.engine.archive import extract
 from cosim.engine.config import Config
 from cosim.engine.errors import CosimError, FmuError, NonFinite, Terminated
 from cosim.engine.fmi import (CALL_INDEX, CTYPE, FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED, TYPES,
-                              Logbook, free_instance, raw, variable_map)
+                              Logbook, bare, free_instance, raw, variable_map)
 from cosim.engine.roles import Role, resolve, variable_step
 
 
@@ -211,7 +211,8 @@ class Master:
             except Exception:  # fmpy raises a bare Exception when fmi2Instantiate gives NULL
                 raise FmuError(spec.name, "fmi2Instantiate", 0.0, 4,
                                list(self.log.lines.get(spec.name, []))) from None
-            inst.comp = inst.fmu.component
+            # a ctypes object: the bare calls (cosim.engine.fmi.bare) take it as it is
+            inst.comp = ctypes.c_void_p(inst.fmu.component)
             inst.do_step = raw(inst.fmu, "fmi2DoStep")
             # FMI 2.0: an output without a dependencies list depends on every input.
             # Controllers are excluded: their delay model decides when outputs act.
@@ -229,18 +230,22 @@ class Master:
             linked = {c.src[1] for c in cfg.connections if c.src[0] == inst.name} | {inst.role.event_output}
             for typ, batch in _batches(outs):
                 inst.outs[typ] = batch
-                get = raw(inst.fmu, f"fmi2Get{typ}")
-                inst.gets.append((get, batch[0], batch[2], batch[1], f"fmi2Get{typ}"))
+                get = bare(inst.fmu, f"fmi2Get{typ}")
+                count = ctypes.c_size_t if get else int   # a bare call takes C types only
+                get = get or raw(inst.fmu, f"fmi2Get{typ}")
+                inst.gets.append((get, batch[0], count(batch[2]), batch[1], f"fmi2Get{typ}"))
                 # the connected outputs alone, for reads no result row needs: values land in
                 # a small array and are scattered into the full one
                 idx = [k for k, n in enumerate(batch[3]) if n in linked]
                 if idx:
                     vr = (ctypes.c_uint * len(idx))(*[batch[0][k] for k in idx])
-                    inst.gets_linked.append((get, vr, len(idx), (CTYPE[typ] * len(idx))(), batch[1],
+                    inst.gets_linked.append((get, vr, count(len(idx)), (CTYPE[typ] * len(idx))(), batch[1],
                                              tuple(enumerate(idx)), f"fmi2Get{typ}"))
             for typ, batch in _batches([vmap[c.dst[1]] for c in driven[inst.name]]):
                 inst.ins[typ] = batch
-                inst.sets.append((raw(inst.fmu, f"fmi2Set{typ}"), batch[0], batch[2], batch[1], f"fmi2Set{typ}"))
+                set_ = bare(inst.fmu, f"fmi2Set{typ}")
+                n = ctypes.c_size_t(batch[2]) if set_ else batch[2]
+                inst.sets.append((set_ or raw(inst.fmu, f"fmi2Set{typ}"), batch[0], n, batch[1], f"fmi2Set{typ}"))
                 inst.last_set.append(None)
         for c in cfg.connections:
             src, dst = self.insts[c.src[0]], self.insts[c.dst[0]]

@@ -20,6 +20,7 @@ import collections
 import csv
 import io
 import os
+import pickle
 import threading
 from pathlib import Path
 
@@ -31,7 +32,12 @@ FLUSH_S = 1.0
 
 
 class CsvRecorder:
-    def __init__(self, path: Path, columns: list[str], types: list[str] | None = None):
+    """``results.csv`` of one run. ``threaded=False``: no flusher thread of its own (the
+    owner calls :meth:`flush` at least every :data:`FLUSH_S`; the supervising process,
+    which must start no thread before it forks)."""
+
+    def __init__(self, path: Path, columns: list[str], types: list[str] | None = None,
+                 threaded: bool = True):
         self.path = Path(path)
         self.columns = ["time"] + list(columns)
         types = types or ["Real"] * len(columns)
@@ -47,8 +53,10 @@ class CsvRecorder:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         # rows reach the disk once a second even when none come (an FMU that hangs)
-        self._flusher = threading.Thread(target=self._flush_every, name="csv-flush", daemon=True)
-        self._flusher.start()
+        self._flusher = None
+        if threaded:
+            self._flusher = threading.Thread(target=self._flush_every, name="csv-flush", daemon=True)
+            self._flusher.start()
 
     error: OSError | None = None   # a write that failed (a full disk): every later write raises it
 
@@ -57,6 +65,16 @@ class CsvRecorder:
             raise self.error
         lines = self._lines
         lines.append(self._fmt % tuple(row))
+        if len(lines) >= _BLOCK_ROWS:
+            self.flush()
+
+    def write_rows(self, rows) -> None:
+        """Several rows at once (each a list of ``width`` numbers)."""
+        if self.error is not None:
+            raise self.error
+        fmt, lines = self._fmt, self._lines
+        for row in rows:
+            lines.append(fmt % tuple(row))
         if len(lines) >= _BLOCK_ROWS:
             self.flush()
 
@@ -87,7 +105,8 @@ class CsvRecorder:
 
     def close(self) -> None:
         self._stop.set()
-        self._flusher.join(2 * FLUSH_S)
+        if self._flusher is not None:
+            self._flusher.join(2 * FLUSH_S)
         try:
             if self.error is None:
                 self.flush()
@@ -108,6 +127,80 @@ class CsvRecorder:
             except OSError:
                 pass
             raise self.error
+
+
+class RowPipe:
+    """The record of a supervised run, from the child's side: blocks of rows go pickled
+    through a pipe to the supervising process, which formats and writes them (a
+    :class:`CsvRecorder` there, :meth:`CsvRecorder.write_rows`), on the other core: a row
+    costs the child 0.5 us here instead of 4. Sent in blocks of :data:`_BLOCK_ROWS` rows and
+    at least every :data:`FLUSH_S` seconds (a thread of this one's), so a child that dies or
+    hangs loses at most that much. A block is an 8-byte length, then the pickle
+    (:func:`read_blocks`)."""
+
+    error: OSError | None = None
+
+    def __init__(self, fd: int):
+        self._fd = fd
+        self._rows: collections.deque = collections.deque()   # appended here, emptied by flush
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._flusher = threading.Thread(target=self._flush_every, name="rows-flush", daemon=True)
+        self._flusher.start()
+
+    def write(self, row) -> None:
+        if self.error is not None:
+            raise self.error
+        rows = self._rows
+        rows.append(row)
+        if len(rows) >= _BLOCK_ROWS:
+            self.flush()
+
+    def _flush_every(self) -> None:
+        while not self._stop.wait(FLUSH_S):
+            try:
+                self.flush()
+            except OSError:
+                return
+
+    def flush(self) -> None:
+        with self._lock:
+            if self.error is not None:
+                raise self.error
+            rows, pop = self._rows, self._rows.popleft
+            n = len(rows)
+            if not n:
+                return
+            body = pickle.dumps([pop() for _ in range(n)], protocol=pickle.HIGHEST_PROTOCOL)
+            data = memoryview(len(body).to_bytes(8, "little") + body)
+            try:
+                while data:
+                    data = data[os.write(self._fd, data):]
+            except OSError as e:   # the supervising process is gone
+                self.error = OSError(e.errno, f"cannot pass the rows to the supervising process: {e.strerror}")
+                raise self.error from None
+
+    def close(self) -> None:
+        self._stop.set()
+        self._flusher.join(2 * FLUSH_S)
+        try:
+            self.flush()
+        finally:
+            os.close(self._fd)
+
+
+def read_blocks(buf: bytearray) -> list:
+    """The rows of the whole blocks at the start of ``buf`` (:class:`RowPipe`'s), which are
+    cut from it; a block not yet whole stays."""
+    rows, at = [], 0
+    while len(buf) - at >= 8:
+        n = int.from_bytes(buf[at:at + 8], "little")
+        if len(buf) - at - 8 < n:
+            break
+        rows += pickle.loads(buf[at + 8:at + 8 + n])
+        at += 8 + n
+    del buf[:at]
+    return rows
 
 
 _SPECIAL = (",", '"', "\r", "\n")

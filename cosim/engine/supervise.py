@@ -3,8 +3,11 @@
 :func:`run_master` runs :class:`~cosim.engine.master.Master` in a child process and
 watches it:
 
-- the child writes ``results.csv`` itself; its recorder puts the rows on disk at least once
-  a second, so what a dead child leaves is a readable prefix of the record;
+- the child passes its result rows in pickled blocks through a pipe, at least once a
+  second (:class:`~cosim.engine.recorder.RowPipe`); this process formats them and writes
+  ``results.csv``, on the other core (formatting a row costs more than reading it from the
+  FMUs). So what a dead child leaves is a readable prefix of the record, and a disk that
+  fills is this process's to report;
 - the master keeps a note of the FMI call in progress (instance, function, master time) in
   a small shared file, which the parent reads when the child dies; ``faulthandler`` in the
   child writes the Python stack of a fatal signal to ``crash_log``;
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import faulthandler
+import fcntl
 import mmap
 import multiprocessing as mp
 import os
@@ -44,9 +48,10 @@ from cosim.engine.config import Config
 from cosim.engine.errors import CosimError, FmuError, NonFinite
 from cosim.engine.fmi import CALLS, read_fmu
 from cosim.engine.master import Master
-from cosim.engine.recorder import CsvRecorder
+from cosim.engine.recorder import FLUSH_S, CsvRecorder, RowPipe, read_blocks
 
 _POLL_S = 0.05      # how often the parent looks at the child
+_PIPE_BYTES = 1 << 20   # the rows pipe's size asked for (Linux's default limit for a user)
 _KILL_WAIT_S = 2.0  # after SIGTERM, how long before SIGKILL
 _NOTE = "call.note"          # in the job folder: 3 int64 (instance + 1, call, ticks)
 _OUTCOME = "outcome.pickle"  # in the job folder, written by the child at its end
@@ -77,14 +82,25 @@ def run_master(cfg: Config, mds: dict, csv: Path, crash_log: Path, progress=None
         shutil.rmtree(job, ignore_errors=True)
 
 
-def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
-    """The master in this process: every ending but a crash comes back as an Outcome."""
+def _csv(cfg, mds, csv, threaded=True) -> CsvRecorder | Outcome:
+    """The run's results.csv, its header written; or the failed Outcome saying why not."""
     columns, types, _ = Master(cfg, mds, None).record_plan()
     try:
-        recorder = CsvRecorder(csv, columns, types)
+        return CsvRecorder(csv, columns, types, threaded)
     except OSError as e:   # results.csv cannot be made (a full disk, a read-only folder)
         return Outcome("failed", {"wall_s": 0.0}, {}, [], [],
                        {"message": f"cannot write {csv}: {e.strerror or e} (an environment fault, not the config)"})
+
+
+def _run(cfg, mds, csv, job, progress, note=None, rows_fd=None) -> Outcome:
+    """The master in this process: every ending but a crash comes back as an Outcome. Rows
+    go to ``csv``, or (``rows_fd``, a supervised child) through that pipe."""
+    if rows_fd is not None:
+        recorder = RowPipe(rows_fd)
+    else:
+        recorder = _csv(cfg, mds, csv)
+        if isinstance(recorder, Outcome):
+            return recorder
     master = Master(cfg, mds, recorder, progress, note=note, tmp=job / "fmus")
     t0 = time.perf_counter()
     status, error, timing = "ok", None, None
@@ -108,13 +124,17 @@ def _run(cfg, mds, csv, job, progress, note=None) -> Outcome:
             recorder.close()
         except OSError as e:   # results.csv could not be written (a full disk): that is the ending
             timing = timing or {"wall_s": time.perf_counter() - t0}
-            status, error = "failed", {"message": f"{e.strerror} (an environment fault, not the config)"}
+            status, error = "failed", _write_error(e)
     if master.terminated is not None and status != "failed":   # a disk that filled stays the ending
         e = master.terminated
         status, error = "terminated", {"instance": e.instance, "time_s": e.time,
                                        "reached_s": e.reached, "message": str(e)}
     return Outcome(status, timing, master.parameters, list(master.notices), list(master.log.warnings),
                    error)
+
+
+def _write_error(e: OSError) -> dict:
+    return {"message": f"{e.strerror} (an environment fault, not the config)"}
 
 
 def _with_exception(outcome: Outcome) -> Outcome:
@@ -131,10 +151,10 @@ def _with_exception(outcome: Outcome) -> Outcome:
 
 
 # -- the child --------------------------------------------------------------------------
-def _child_main(job: Path, cfg, mds, csv, crash_log, progress_fd: int) -> None:
+def _child_main(job: Path, cfg, mds, csv, crash_log, progress_fd: int, rows_fd: int) -> None:
     """Runs in the child: the master; its outcome pickled into the job folder; progress
-    as lines on ``progress_fd``. Leaves without finalising the interpreter (pythonfmu's
-    exit-time clean-up, see cosim.cli.entry)."""
+    as lines on ``progress_fd``, result rows on ``rows_fd``. Leaves without finalising the
+    interpreter (pythonfmu's exit-time clean-up, see cosim.cli.entry)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
     status = 0
     try:
@@ -149,7 +169,7 @@ def _child_main(job: Path, cfg, mds, csv, crash_log, progress_fd: int) -> None:
                 def progress(fraction, wall):
                     os.write(progress_fd, f"{fraction!r} {wall!r}\n".encode())
 
-                outcome = _run(cfg, mds, csv, job, progress, note)
+                outcome = _run(cfg, mds, csv, job, progress, note, rows_fd)
             except BaseException as e:  # anything else: a failed run, with its traceback
                 outcome = Outcome("failed", error={"message": f"{type(e).__name__}: {e}",
                                                    "traceback": traceback.format_exc()})
@@ -165,11 +185,11 @@ def _child_main(job: Path, cfg, mds, csv, crash_log, progress_fd: int) -> None:
 
 
 def main(argv=None) -> None:
-    """``python -m cosim.engine.supervise JOB FD``: the child in a new interpreter, its
-    progress lines on the inherited file descriptor FD."""
-    job, fd = (argv or sys.argv[1:])[:2]
+    """``python -m cosim.engine.supervise JOB FD ROWS_FD``: the child in a new interpreter,
+    its progress lines and rows on the inherited file descriptors FD and ROWS_FD."""
+    job, fd, rows_fd = (argv or sys.argv[1:])[:3]
     cfg, csv, crash_log = pickle.loads((Path(job) / _JOB).read_bytes())
-    _child_main(Path(job), cfg, None, csv, crash_log, int(fd))
+    _child_main(Path(job), cfg, None, csv, crash_log, int(fd), int(rows_fd))
 
 
 def _can_fork() -> bool:
@@ -182,24 +202,33 @@ class _Child:
 
     def __init__(self, cfg, mds, csv, crash_log, job):
         r, w = os.pipe()
+        rr, rw = os.pipe()
+        try:   # room for a block of rows, so the child seldom waits for this process to read
+            fcntl.fcntl(rw, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+        except (OSError, AttributeError):   # a lower limit here, or not Linux: it waits more
+            pass
         self.proc = None
         if _can_fork():
             pid = os.fork()
             if pid == 0:  # the child
                 os.close(r)
-                _child_main(job, cfg, mds, csv, crash_log, w)
+                os.close(rr)
+                _child_main(job, cfg, mds, csv, crash_log, w, rw)
             self.pid = pid
         else:
             c = dict(vars(cfg))
             c.pop("ssp_dir", None)  # the archive's folder stays with this process
             (job / _JOB).write_bytes(pickle.dumps((Config(**c), csv, crash_log)))
-            self.proc = subprocess.Popen([sys.executable, "-m", "cosim.engine.supervise", str(job), str(w)],
-                                         pass_fds=(w,), stdin=subprocess.DEVNULL)
+            self.proc = subprocess.Popen([sys.executable, "-m", "cosim.engine.supervise", str(job), str(w), str(rw)],
+                                         pass_fds=(w, rw), stdin=subprocess.DEVNULL)
             self.pid = self.proc.pid
         os.close(w)
-        self.fd = r
+        os.close(rw)
+        self.fd, self.rows_fd = r, rr
+        os.set_blocking(rr, False)
         self.exitcode = None
         self._buf = b""
+        self._rows = bytearray()
 
     def alive(self) -> bool:
         if self.exitcode is not None:
@@ -212,10 +241,14 @@ class _Child:
         self.exitcode = code
         return code is None
 
-    def lines(self, wait: float) -> list[str]:
-        """The progress lines that came within ``wait`` seconds."""
-        ready, _, _ = select.select([self.fd], [], [], wait)
-        if not ready:
+    def lines(self, wait: float, rows) -> list[str]:
+        """The progress lines that came within ``wait`` seconds; the whole rows that came,
+        as a flat list of floats, to ``rows(values)``."""
+        fds = [self.fd] + ([self.rows_fd] if self.rows_fd is not None else [])
+        ready, _, _ = select.select(fds, [], [], wait)
+        if self.rows_fd in ready:
+            self.drain(rows)
+        if self.fd not in ready:
             return []
         try:
             data = os.read(self.fd, 65536)
@@ -224,6 +257,26 @@ class _Child:
         self._buf += data
         *whole, self._buf = self._buf.split(b"\n")
         return [x.decode() for x in whole]
+
+    def drain(self, rows) -> None:
+        """Read what the rows pipe holds now (to its end, once the child is gone) and pass
+        the rows of its whole blocks on (:func:`cosim.engine.recorder.read_blocks`); a part
+        block waits for the rest (or, at the end, is dropped)."""
+        while self.rows_fd is not None:
+            try:
+                data = os.read(self.rows_fd, _PIPE_BYTES)
+            except BlockingIOError:
+                break
+            except OSError:
+                data = b""
+            if not data:   # every writer gone: the child ended
+                os.close(self.rows_fd)
+                self.rows_fd = None
+                break
+            self._rows += data
+        got = read_blocks(self._rows)
+        if got:
+            rows(got)
 
     def stop(self) -> None:
         """SIGTERM, then SIGKILL if it does not go."""
@@ -240,36 +293,71 @@ class _Child:
 
     def close(self) -> None:
         self.stop()
-        try:
-            os.close(self.fd)
-        except OSError:
-            pass
+        for fd in (self.fd, self.rows_fd):
+            try:
+                if fd is not None:
+                    os.close(fd)
+            except OSError:
+                pass
+        self.rows_fd = None
 
 
 def _supervised(cfg, mds, csv, crash_log, job, progress, timeout) -> Outcome:
     (job / _NOTE).write_bytes(bytes(24))
+    if mds is None:
+        mds = {s.name: read_fmu(s.path) for s in cfg.fmus}
+    recorder = _csv(cfg, mds, csv, threaded=False)   # no thread before the fork
+    if isinstance(recorder, Outcome):
+        return recorder
     child = _Child(cfg, mds, csv, crash_log, job)
     t0 = time.perf_counter()
+    flushed = t0
+    ended, why = None, None   # how the run ended, if not by the child's own outcome
     try:
-        while child.alive():
-            for line in child.lines(_POLL_S):
-                if progress:
-                    try:
-                        fraction, wall = (float(x) for x in line.split())
-                    except ValueError:
-                        continue
-                    progress(fraction, wall)
-            if timeout is not None and time.perf_counter() - t0 > timeout:
-                child.stop()
-                return _stopped(cfg, job, "timeout", time.perf_counter() - t0,
-                                f"the run took longer than its timeout of {timeout:g} s wall time")
-    except KeyboardInterrupt:
-        child.stop()
-        return _stopped(cfg, job, "interrupted", time.perf_counter() - t0, "interrupted (Ctrl-C)")
+        try:
+            while child.alive():
+                for line in child.lines(_POLL_S, recorder.write_rows):
+                    if progress:
+                        try:
+                            fraction, wall = (float(x) for x in line.split())
+                        except ValueError:
+                            continue
+                        progress(fraction, wall)
+                now = time.perf_counter()
+                if now - flushed > FLUSH_S:
+                    recorder.flush()
+                    flushed = now
+                if timeout is not None and now - t0 > timeout:
+                    child.stop()
+                    ended, why = "timeout", f"the run took longer than its timeout of {timeout:g} s wall time"
+                    break
+            end = time.perf_counter()
+            child.drain(recorder.write_rows)   # the rows the child sent before it ended
+        except KeyboardInterrupt:
+            child.stop()
+            ended, why, end = "interrupted", "interrupted (Ctrl-C)", time.perf_counter()
+        except OSError as e:   # results.csv cannot be written (a full disk): the run ends here
+            child.stop()
+            ended, why, end = "failed", e, time.perf_counter()
+        finally:
+            child.close()
     finally:
-        child.close()
+        try:
+            recorder.close()
+            write_error = None
+        except OSError as e:
+            write_error = e
+    tail = time.perf_counter() - end   # formatting and writing the rows the child sent last
+    if ended == "failed" or (write_error is not None and ended is None):
+        return Outcome("failed", {"wall_s": end - t0 + tail}, error=_write_error(write_error or why))
+    if ended is not None:
+        return _stopped(cfg, job, ended, time.perf_counter() - t0, why)
     if (job / _OUTCOME).is_file():
-        return _with_exception(pickle.loads((job / _OUTCOME).read_bytes()))
+        outcome = _with_exception(pickle.loads((job / _OUTCOME).read_bytes()))
+        if "wall_s" in outcome.timing:   # until the record is on disk
+            outcome.timing["wall_s"] += tail
+            outcome.timing["record_tail_s"] = tail
+        return outcome
     return _crashed(cfg, job, child.exitcode, crash_log, time.perf_counter() - t0)
 
 
