@@ -45,6 +45,7 @@ its own list. :func:`run_points` runs them on Dask (``dask.distributed``):
 from __future__ import annotations
 
 import atexit
+import contextlib
 import csv
 import hashlib
 import itertools
@@ -352,6 +353,9 @@ class BuildFmus(WorkerPlugin):
 
     name = "fcsmpc-build-fmus"
 
+    def __init__(self, plots: bool = True):
+        self.plots = plots
+
     def setup(self, worker=None):
         from fmus.builder import build_all
 
@@ -360,8 +364,32 @@ class BuildFmus(WorkerPlugin):
         # leaves before the FMUs' clean-up ("free(): corrupted unsorted chunks" otherwise)
         atexit.register(_leave_without_finalising)
         build_all()
-        import cosim.analysis.plots  # noqa: F401  (warm the worker: matplotlib, fmpy, numpy load once)
-        import cosim.experiment  # noqa: F401
+        import cosim.experiment  # noqa: F401  (warm the worker: fmpy, numpy load once)
+        if self.plots:   # matplotlib only where plots are drawn
+            import cosim.analysis.plots  # noqa: F401
+
+
+_SHARED: dict | None = None   # inside shared_cluster(): worker count -> (client, cluster)
+
+
+@contextlib.contextmanager
+def shared_cluster():
+    """Inside this block, the local sweeps with the same worker count share one Dask cluster,
+    started by the first and closed at the block's end, so stages that follow each other
+    (``cosim reproduce``'s cases and follow-ups) pay its start once. Nested blocks share
+    the outermost one's."""
+    global _SHARED
+    if _SHARED is not None:
+        yield
+        return
+    _SHARED = {}
+    try:
+        yield
+    finally:
+        kept, _SHARED = _SHARED, None
+        for client, cluster in kept.values():
+            client.close()
+            cluster.close()
 
 
 # -- the client side ---------------------------------------------------------------------
@@ -548,6 +576,7 @@ def scheduler_address(scheduler: str) -> str:
 
 
 def _client(workers: int, scheduler: str | None):
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -560,9 +589,12 @@ def _client(workers: int, scheduler: str | None):
     # on dashboard_address or else on port 8787 (distributed.node.start_http_server's
     # default_port), and warns "Port 8787 is already in use" when another cluster holds
     # it. Any free port on the loopback: no warning, nothing exposed; no dashboard.
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, worker_dashboard_address=None,
-                           scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
+    # Workers that are not daemon processes may have children: each run's master then starts
+    # as a fork of the worker's fork server (cosim.engine.supervise), not a new interpreter
+    with dask.config.set({"distributed.worker.daemon": False}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, worker_dashboard_address=None,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
     return Client(cluster), cluster
 
 
@@ -616,13 +648,21 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
                 notes.append(f"sweep: --workers {workers} capped to {n} ({len(todo)} point(s) to run, "
                              f"{_cores()} core(s))")
         priority = {p.id: int(_cost(*checked[p.id]) * p.weight) for p in todo}
-        client, cluster = _client(n, scheduler)
+        shared = _SHARED is not None and not scheduler
+        fresh = not shared or n not in _SHARED
+        if fresh:
+            client, cluster = _client(n, scheduler)
+            if shared:
+                _SHARED[n] = (client, cluster)
+        else:
+            client, cluster = _SHARED[n]
         try:
             (out / "points").mkdir(parents=True, exist_ok=True)  # only now: the sweep can start
             for line in ([title] if title else []) + again + notes:
                 print(line, file=stream, flush=True)
             bar = SweepProgress(len(points), len(points) - len(todo), stream) if progress else None
-            client.register_plugin(BuildFmus())
+            if fresh:
+                client.register_plugin(BuildFmus(plots))
             blobs: dict = {}  # a remote cluster gets the bytes of FMUs given by path, once each
             futures = {}
             for p in sorted(todo, key=lambda p: -priority[p.id]):
@@ -652,9 +692,10 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
                     bar.update(result["status"] == "ok", f"{p.id} {' '.join(p.sets)}: "
                                f"{(result['error'] or '').splitlines()[0] if result['error'] else ''}")
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            if not shared:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
     rows = [_row(p, records[p.id]) for p in points]
     out.mkdir(parents=True, exist_ok=True)
     write_table(out / "sweep.csv", rows)

@@ -246,7 +246,7 @@ class CoreSlave(_Slave):
                 return lambda: list(one())
             pick = list
         else:
-            pick = lambda vals, ig=itemgetter(*order): list(ig(vals))   # noqa: E731
+            pick = lambda vals, ig=itemgetter(*order): list(ig(vals))
 
         def values():
             vals = []

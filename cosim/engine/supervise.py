@@ -42,6 +42,7 @@ import threading
 import time
 import traceback
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 from cosim.engine.config import Config
@@ -197,8 +198,42 @@ def _can_fork() -> bool:
             and not mp.current_process().daemon)
 
 
+def _can_forkserver() -> bool:
+    """A threaded process that may have children (a Dask worker of ours: not a daemon)."""
+    return "forkserver" in mp.get_all_start_methods() and not mp.current_process().daemon
+
+
+_FORKSERVER = None
+
+
+def _forkserver():
+    """multiprocessing's fork server, started once per process with this module imported:
+    each child is then a fork of a process with one thread and the master's imports done
+    (about 0.3 s less per run than a new interpreter)."""
+    global _FORKSERVER
+    if _FORKSERVER is None:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["cosim.engine.supervise"])
+        _FORKSERVER = ctx
+    return _FORKSERVER
+
+
+def _forkserver_child(job, cfg, csv, crash_log, progress, rows) -> None:
+    """The child's start in a fork of the fork server: ``progress`` and ``rows`` are the
+    write ends of the two pipes (multiprocessing connections, passed as descriptors)."""
+    _child_main(Path(job), cfg, None, csv, crash_log, progress.fileno(), rows.fileno())
+
+
+def _portable(cfg: Config) -> Config:
+    """``cfg`` for a child in another interpreter: the SSP archive's folder stays here."""
+    c = dict(vars(cfg))
+    c.pop("ssp_dir", None)
+    return Config(**c)
+
+
 class _Child:
-    """The process running the master: a fork of this one, or a new interpreter."""
+    """The process running the master: a fork of this one, a fork of the fork server (a
+    threaded process), or a new interpreter (a daemon process: the fork server is a child)."""
 
     def __init__(self, cfg, mds, csv, crash_log, job):
         r, w = os.pipe()
@@ -207,7 +242,7 @@ class _Child:
             fcntl.fcntl(rw, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
         except (OSError, AttributeError):   # a lower limit here, or not Linux: it waits more
             pass
-        self.proc = None
+        self.proc = self.process = None
         if _can_fork():
             pid = os.fork()
             if pid == 0:  # the child
@@ -215,15 +250,22 @@ class _Child:
                 os.close(rr)
                 _child_main(job, cfg, mds, csv, crash_log, w, rw)
             self.pid = pid
+        elif _can_forkserver():
+            ends = [Connection(fd, readable=False) for fd in (w, rw)]   # passed as descriptors
+            self.process = _forkserver().Process(target=_forkserver_child, name="cosim-master",
+                                                 args=(str(job), _portable(cfg), csv, crash_log, *ends))
+            self.process.start()
+            for end in ends:   # closes w and rw here
+                end.close()
+            self.pid = self.process.pid
         else:
-            c = dict(vars(cfg))
-            c.pop("ssp_dir", None)  # the archive's folder stays with this process
-            (job / _JOB).write_bytes(pickle.dumps((Config(**c), csv, crash_log)))
+            (job / _JOB).write_bytes(pickle.dumps((_portable(cfg), csv, crash_log)))
             self.proc = subprocess.Popen([sys.executable, "-m", "cosim.engine.supervise", str(job), str(w), str(rw)],
                                          pass_fds=(w, rw), stdin=subprocess.DEVNULL)
             self.pid = self.proc.pid
-        os.close(w)
-        os.close(rw)
+        if self.process is None:
+            os.close(w)
+            os.close(rw)
         self.fd, self.rows_fd = r, rr
         os.set_blocking(rr, False)
         self.exitcode = None
@@ -235,6 +277,8 @@ class _Child:
             return False
         if self.proc is not None:
             code = self.proc.poll()
+        elif self.process is not None:
+            code = None if self.process.is_alive() else self.process.exitcode
         else:
             pid, status = os.waitpid(self.pid, os.WNOHANG)
             code = None if pid == 0 else os.waitstatus_to_exitcode(status)

@@ -55,9 +55,10 @@ def reproduce_paper(paper: Paper, out: Path, workers: int | None = None, schedul
                 res.update(case.analyse(Path(folder) / "points" / p.id))
         return results
 
-    done = list(zip(paper.cases, run(paper.cases, out)))
-    if paper.followup:
-        done += paper.followup(lambda cases, sub: run(cases, out / sub), done)
+    with sweep.shared_cluster():   # the follow-up stage runs on the cases' cluster
+        done = list(zip(paper.cases, run(paper.cases, out)))
+        if paper.followup:
+            done += paper.followup(lambda cases, sub: run(cases, out / sub), done)
     rows = table_rows(paper, done)
     _write(out, paper, rows, Figures(done))
     plot_table(out, paper, rows)

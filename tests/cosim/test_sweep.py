@@ -226,3 +226,28 @@ def test_a_sweep_draws_each_figure_against_the_swept_axis(tmp_path, capsys):
     assert plots._number("300us") == 300e-6 and plots._number("1e-4") == 1e-4 and plots._number("x") is None
     # nothing to draw: said, not a crash
     assert plots.draw_sweep(tmp_path, [{"point": "p0", "Ts": 1e-4, "status": "failed"}], ["Ts"]) == "no point ran"
+
+
+def test_stages_in_a_shared_cluster_start_it_once_and_its_runs_fork(tmp_path, monkeypatch):
+    """Inside shared_cluster() two sweeps run on one local cluster, closed at the block's
+    end; its workers are no daemons, so each run's master is a fork of the worker's fork
+    server (started by the first run), not a new interpreter."""
+    made = []
+    real = sweep._client
+
+    def counting(n, scheduler):
+        made.append(real(n, scheduler))
+        return made[-1]
+
+    monkeypatch.setattr(sweep, "_client", counting)
+    ps = sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4", "stop_time=0.01"])
+    with sweep.shared_cluster():
+        a = sweep.run_points(ps, tmp_path / "a", workers=1, progress=False, sweep_plot=False)
+        b = sweep.run_points(ps, tmp_path / "b", workers=1, progress=False, sweep_plot=False)
+        client, cluster = made[0]
+        modes = client.run(lambda: (__import__("cosim.engine.supervise").engine.supervise._can_forkserver(),
+                                    __import__("cosim.engine.supervise").engine.supervise._FORKSERVER is not None))
+    assert len(made) == 1 and list(modes.values()) == [(True, True)]
+    assert [r["status"] for r in a + b] == ["ok"] * 4
+    assert a[0]["es_rms_A"] == b[0]["es_rms_A"]
+    assert client.status == "closed" and cluster.status.name == "closed"

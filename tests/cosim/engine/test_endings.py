@@ -288,3 +288,20 @@ def test_interrupt_ends_the_run_as_interrupted(tmp_path, built):
     _, data = read_csv(out / "results.csv")
     assert 0.5 < data[-1, 0] < 5.0
     assert not (out / ".cosim.lock").exists()
+
+
+@pytest.mark.parametrize("start", ["forkserver", "interpreter"])
+def test_an_abort_is_a_crash_however_the_child_started(tmp_path, capsys, probes, monkeypatch, start):
+    """A threaded process (a Dask worker) starts the child from its fork server, a daemon
+    one as a new interpreter: the ending, the call in progress and the record are the same."""
+    from cosim.engine import supervise
+
+    monkeypatch.setattr(supervise, "_can_fork", lambda: False)
+    if start == "interpreter":
+        monkeypatch.setattr(supervise, "_can_forkserver", lambda: False)
+    path = probe_alone(tmp_path, probes, "abort_at")
+    status, io = run_cli(capsys, path, "--out", tmp_path / "out")
+    info, columns, _ = ending(tmp_path / "out")
+    assert status == 1 and info["status"] == "crashed" and info["error"]["signal"] == "SIGABRT"
+    assert info["error"]["instance"] == "plant" and info["error"]["time_s"] == pytest.approx(0.02)
+    assert info["error"]["function"] == "fmi2DoStep" and columns[0] == "time"   # the header is there
