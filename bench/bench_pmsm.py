@@ -39,7 +39,7 @@ def direct() -> float:
             TL = -15.0
         if k % per == 0:
             te_ref = pi.step(plant.omega_m, t)
-        new = ctrl.step((plant.ia, plant.ib, plant.ic), plant.theta_e, plant.omega_m, te_ref, t,
+        new = ctrl.step(plant.phase_currents(), plant.theta_e, plant.omega_m, te_ref, t,
                         omega_ref=pi.omega_ref)
         plant.step(gates, TL, TS)
         gates = new  # one sample of computation delay

@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import importlib.util
 import json
 import os
+import py_compile
 import re
 import shutil
 import sys
@@ -88,19 +90,22 @@ def core_hash() -> str:
 
 def build_hash(name: str, fmi: int = 2) -> str:
     """Hash of one FMU: the cores plus its wrapper, the C-host loader (:mod:`fmus.loader`),
-    the Python it embeds and, for an FMI 3.0 build, pythonfmu3's version."""
+    the Python it embeds, the archive's layout (:data:`_LAYOUT`) and, for an FMI 3.0 build,
+    pythonfmu3's version."""
     from fmus import loader
 
     _check_fmi(fmi)
     wrapper = ROOT / "fmus" / f"{_module(name)}.py"
     extra = (loader.SOURCE.read_bytes() + Path(loader.__file__).read_bytes()
-             + json.dumps(loader.python_info(), sort_keys=True).encode())
+             + json.dumps(loader.python_info(), sort_keys=True).encode() + _LAYOUT.encode())
     if fmi == 3:
         extra += f"\0fmi 3, pythonfmu3 {_pythonfmu3().__version__}".encode()
     return hashlib.sha256((core_hash() + "\0").encode() + wrapper.read_bytes() + extra).hexdigest()
 
 
 FMI_VERSIONS = (2, 3)
+#: What the builder adds to pythonfmu's archive; a change here makes every earlier build stale.
+_LAYOUT = "layout 2: bytecode under resources/ (_add_bytecode)"
 
 
 def _check_fmi(fmi) -> None:
@@ -226,10 +231,32 @@ def build(name: str, out: Path | None = None, fmi: int = 2) -> Path:
         else:
             print(f"note: {name}: built for Python hosts only ({no_loader}); a C/C++ host needs "
                   "libpython preloaded", file=sys.stderr)
+        _add_bytecode(Path(fmu), tmp / "pyc")
         partial = target.with_name(f".{target.name}.{os.getpid()}.part")
         shutil.copyfile(fmu, partial)
         os.replace(partial, target)
     return target
+
+
+def _add_bytecode(fmu: Path, work: Path) -> None:
+    """Add to ``fmu`` the bytecode of every Python file under ``resources/``, compiled by this
+    Python (``__pycache__/*.cpython-3XY.pyc``, checked against the source's hash, PEP 552).
+
+    A host imports an FMU's modules from the folder it extracted them to, which is new for
+    every run, so without bytecode they are compiled at every instantiation (10-20 ms per
+    FMU here); a host with another Python ignores these files, and an edited source is
+    compiled anew (its hash differs), never run stale. pythonfmu's builder leaves
+    ``__pycache__`` out of the archive, so they are added to the built archive."""
+    with zipfile.ZipFile(fmu) as z:
+        sources = [n for n in z.namelist() if n.startswith("resources/") and n.endswith(".py")]
+        for name in sources:
+            z.extract(name, work)
+    with zipfile.ZipFile(fmu, "a", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in sources:
+            pyc = importlib.util.cache_from_source(name)
+            py_compile.compile(str(work / name), cfile=str(work / pyc), dfile=name, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            z.write(work / pyc, pyc)
 
 
 def _lock_file(path: Path) -> Path:

@@ -33,6 +33,7 @@ class PmsmPlant(CoreSlave):
         self.input("TL", "N.m", "load torque (motor convention: J dw/dt = Te - TL - B w)", 0.0)
         for x in "abc":
             self.output(f"i{x}", "A", f"phase {x} current", partial(getattr, c, f"i{x}"))
+        self.group(["ia", "ib", "ic"], c.phase_currents)   # one inverse Park for the three
         for name, unit, text in (("id", "A", "d-axis current (amplitude-invariant)"),
                                  ("iq", "A", "q-axis current (amplitude-invariant)"),
                                  ("theta_e", "rad", "electrical rotor angle in [0, 2 pi)"),

@@ -43,9 +43,13 @@ quotient is taken 1e-12 smaller, so that decimal values that divide exactly, suc
 rounding.) Since the input is constant within ``h`` and the right side is smooth, the only
 discretisation error is RK4's: local ``O(h_int^5)``, global ``O(h_int^4)``, about
 ``t omega_e^5 h_int^4 / 120`` relative after a time ``t``. For the Table I machine at rated
-speed (``omega_e = 377 rad/s``) and the default ``h_int`` that is 6e-14 after 1 s, the
-round-off level; tests/plants/test_pmsm.py checks the estimate against a closed form and
-an ODE solver, and the order-4 convergence.
+speed (``omega_e = 377 rad/s``) and the default ``h_int`` (2.5 us: 5 substeps per 12.5 us
+sample) that is 2.5e-12 after 1 s; tests/plants/test_pmsm.py checks the estimate against a
+closed form and an ODE solver, and the order-4 convergence. ``python
+bench/bench_pmsm_scheme.py`` measures the choice against DOP853 (rtol 1e-12) over 100 ms of
+random gates at 12.5 us: 2.5 us and 1 us (the default before) both stay within 6e-12 A,
+the reference's own level, and 2.5 us costs 0.42x the time per step; 6.25 us would cost
+0.21x at 2.5e-10 A.
 
 With ``speed_locked`` the speed is not integrated: ``omega_m`` keeps its value, ``TL``,
 ``B`` and ``J`` have no effect, and ``theta_e`` advances exactly, by ``p omega_m h`` per
@@ -92,7 +96,7 @@ B            N m s    0.0       our choice: viscous friction (N m s/rad), not in
 speed_locked bool     False     our choice: True holds omega_m (constant-speed tests)
 omega_m0     rad/s    0.0       our choice: initial (or locked) mechanical speed
 theta_e0     rad      0.0       our choice: initial electrical angle of the d axis
-h_int        s        1e-6      our choice: largest internal RK4 step
+h_int        s        2.5e-6    our choice: largest internal RK4 step (see Integration)
 ============ ======== ========= ================================================================
 """
 from __future__ import annotations
@@ -172,7 +176,7 @@ class Pmsm(CountedSwitches):
     """
 
     def __init__(self, Vdc=700.0, Rs=0.1379, Ld=19.43e-3, Lq=19.43e-3, psi_pm=0.42675, p=3,
-                 J=0.01, B=0.0, speed_locked=False, omega_m0=0.0, theta_e0=0.0, h_int=1e-6):
+                 J=0.01, B=0.0, speed_locked=False, omega_m0=0.0, theta_e0=0.0, h_int=2.5e-6):
         self.Vdc = Vdc
         self.Rs = Rs
         self.Ld = Ld

@@ -115,17 +115,33 @@ def check(path) -> list[zipfile.ZipInfo]:
         return members(z, path)
 
 
-def extract(path, dest) -> Path:
+def running_member(name: str) -> bool:
+    """Whether an FMU's member is needed to run it here: the model description, this
+    platform's binaries and the resources (not other platforms' binaries, the sources or
+    the documentation)."""
+    import fmpy
+
+    top = name.split("/", 1)[0]
+    if top == "binaries":
+        return name.split("/")[1:2] in ([fmpy.platform], [fmpy.platform_tuple])
+    return top not in ("sources", "documentation")
+
+
+def extract(path, dest, keep=None) -> Path:
     """Extract the archive at ``path`` into ``dest`` (made if need be) after :func:`members`
-    accepts it, counting the bytes written against the cap; ``dest``."""
+    accepts it, counting the bytes written against the cap; ``dest``. With ``keep`` (a test
+    of the member's name, such as :func:`running_member`), only the members it passes."""
     dest = Path(dest)
     max_bytes, _ = limits()
     with open_zip(path) as z:
         infos = members(z, path)
         written = 0
+        made = set()
         try:
             dest.mkdir(parents=True, exist_ok=True)
             for info in infos:
+                if keep is not None and not keep(info.filename.replace("\\", "/")):
+                    continue
                 parts = PurePosixPath(info.filename.replace("\\", "/")).parts
                 if not parts:
                     continue
@@ -133,7 +149,9 @@ def extract(path, dest) -> Path:
                 if info.is_dir():
                     target.mkdir(parents=True, exist_ok=True)
                     continue
-                target.parent.mkdir(parents=True, exist_ok=True)
+                if target.parent not in made:
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    made.add(target.parent)
                 try:
                     with z.open(info) as src, open(target, "wb") as out:
                         while chunk := src.read(_CHUNK):

@@ -53,7 +53,7 @@ from pathlib import Path
 from fmpy.fmi2 import FMU2Slave
 
 from cosim.engine import convert
-from cosim.engine.archive import extract
+from cosim.engine.archive import extract, running_member
 from cosim.engine.config import Config
 from cosim.engine.errors import CosimError, FmuError, NonFinite, Terminated
 from cosim.engine.fmi import (CALL_INDEX, CTYPE, FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED, TYPES,
@@ -190,7 +190,8 @@ class Master:
             md = self.mds[spec.name]
             key = str(spec.path)
             if key not in extracted:
-                extracted[key] = str(extract(spec.path, Path(self._tmp) / f"{len(extracted)}_{spec.name}"))
+                extracted[key] = str(extract(spec.path, Path(self._tmp) / f"{len(extracted)}_{spec.name}",
+                                             keep=running_member))
             role = self.roles[spec.name]
             inst = _Inst(name=spec.name, spec=spec, md=md, role=role, step=spec.step,
                          h=self.cfg.t(spec.step), delay0=role.delay == 0, index=len(self.insts) + 1)

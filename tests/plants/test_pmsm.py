@@ -4,8 +4,8 @@ Accuracy model used by the tolerances: RK4 on a solution that rotates at ``omega
 abc voltage is constant within a step, so it rotates in dq) has a local error of about
 ``(omega_e h_int)^5 / 120`` of the rotating part per substep, i.e. a global relative error
 of about ``t omega_e^5 h_int^4 / 120`` after a time ``t`` (:func:`_rk4_estimate`). At the
-default ``h_int = 1e-6`` s, the Table I speeds and the 5-75 ms runs here that is below
-1e-15, under round-off, which grows at most like (number of substeps) x eps. The tests at
+default ``h_int = 2.5e-6`` s, the Table I speeds and the 5-75 ms runs here that is below
+3e-13, near round-off, which grows at most like (number of substeps) x eps. The tests at
 a coarse ``h_int`` check that this estimate is honest (the error is seen, within a factor
 10 of it, with order 4).
 """
@@ -159,11 +159,11 @@ def test_locked_speed_closed_form():
             done = k
             expected = _closed_form(i0, v, k * h, omega_e, th0 + omega_e * t_seg)
             ia, ib = _i_alpha_beta(m)
-            # RK4 estimate + round-off over the ceil(h/h_int) = 13 substeps per step so far
+            # RK4 estimate + round-off over the ceil(h/h_int) substeps per step so far
             # (worst case, linear growth), relative to the largest current so far.
             scale = max(abs(expected), scale)
-            n_sub = 13 * (round(t_seg / h) + k)
-            tol = _rk4_estimate(t_seg + k * h, omega_e, 1e-6) + n_sub * EPS
+            n_sub = math.ceil(h / m.h_int * (1 - 1e-12)) * (round(t_seg / h) + k)
+            tol = _rk4_estimate(t_seg + k * h, omega_e, m.h_int) + n_sub * EPS
             assert abs(complex(ia, ib) - expected) < tol * scale
             assert m.omega_m == w
         i0 = _closed_form(i0, v, done * h, omega_e, th0 + omega_e * t_seg)
