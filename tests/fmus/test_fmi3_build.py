@@ -59,7 +59,8 @@ def same_results(tmp_path: Path, name: str, sets: list[str]) -> None:
         assert [[r[j] for j in keep] for r in ra] == [[r[j] for j in keep] for r in rb], name
     for fmi, info in infos.items():   # the FMI 3.0 run ran FMI 3.0 builds
         assert {f["build"]["fmi"] for f in info["fmus"].values()} == {f"{fmi}.0"}
-    drop = ("fmus", "wall_s", "init_wall_s", "loop_wall_s", "started", "finished", "out", "results")
+    drop = ("fmus", "wall_s", "init_wall_s", "loop_wall_s", "record_tail_s", "started", "finished", "out",
+            "results")
     m2, m3 = (dict(infos[f]["metrics"]) for f in (2, 3))
     for m in (m2, m3):
         m.pop("wall_s", None)
