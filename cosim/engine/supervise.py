@@ -41,6 +41,7 @@ import tempfile
 import threading
 import time
 import traceback
+import types
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -224,6 +225,22 @@ def _forkserver_child(job, cfg, csv, crash_log, progress, rows) -> None:
     _child_main(Path(job), cfg, None, csv, crash_log, progress.fileno(), rows.fileno())
 
 
+def _start_without_main(process) -> None:
+    """``process.start()``, its child not importing this process's main module.
+
+    multiprocessing's children (spawn and fork server alike) import the parent's
+    ``__main__`` script again as ``__mp_main__`` before the target runs: in a Dask worker
+    that is the script that started the cluster, with all it imports (0.15-0.3 s per run
+    here). The child needs nothing of it, so the main module is hidden while the start
+    gathers what the child prepares."""
+    main = sys.modules["__main__"]
+    sys.modules["__main__"] = types.ModuleType("__main__")   # no __file__, no __spec__
+    try:
+        process.start()
+    finally:
+        sys.modules["__main__"] = main
+
+
 def _portable(cfg: Config) -> Config:
     """``cfg`` for a child in another interpreter: the SSP archive's folder stays here."""
     c = dict(vars(cfg))
@@ -254,7 +271,7 @@ class _Child:
             ends = [Connection(fd, readable=False) for fd in (w, rw)]   # passed as descriptors
             self.process = _forkserver().Process(target=_forkserver_child, name="cosim-master",
                                                  args=(str(job), _portable(cfg), csv, crash_log, *ends))
-            self.process.start()
+            _start_without_main(self.process)
             for end in ends:   # closes w and rw here
                 end.close()
             self.pid = self.process.pid
