@@ -31,6 +31,17 @@ _BLOCK_ROWS = 4096
 FLUSH_S = 1.0
 
 
+def _flush_every(recorder) -> None:
+    """A recorder's flusher thread: ``recorder.flush()`` every :data:`FLUSH_S` until
+    ``recorder._stop`` is set; a failed write is kept in ``recorder.error`` (the run's next
+    write raises it)."""
+    while not recorder._stop.wait(FLUSH_S):
+        try:
+            recorder.flush()
+        except OSError:
+            return
+
+
 class CsvRecorder:
     """``results.csv`` of one run. ``threaded=False``: no flusher thread of its own (the
     owner calls :meth:`flush` at least every :data:`FLUSH_S`; the supervising process,
@@ -55,7 +66,7 @@ class CsvRecorder:
         # rows reach the disk once a second even when none come (an FMU that hangs)
         self._flusher = None
         if threaded:
-            self._flusher = threading.Thread(target=self._flush_every, name="csv-flush", daemon=True)
+            self._flusher = threading.Thread(target=_flush_every, args=(self,), name="csv-flush", daemon=True)
             self._flusher.start()
 
     error: OSError | None = None   # a write that failed (a full disk): every later write raises it
@@ -77,13 +88,6 @@ class CsvRecorder:
             lines.append(fmt % tuple(row))
         if len(lines) >= _BLOCK_ROWS:
             self.flush()
-
-    def _flush_every(self) -> None:
-        while not self._stop.wait(FLUSH_S):
-            try:
-                self.flush()
-            except OSError:   # kept in self.error; the run's next write raises it
-                return
 
     def flush(self) -> None:
         with self._lock:
@@ -145,7 +149,7 @@ class RowPipe:
         self._rows: collections.deque = collections.deque()   # appended here, emptied by flush
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._flusher = threading.Thread(target=self._flush_every, name="rows-flush", daemon=True)
+        self._flusher = threading.Thread(target=_flush_every, args=(self,), name="rows-flush", daemon=True)
         self._flusher.start()
 
     def write(self, row) -> None:
@@ -155,13 +159,6 @@ class RowPipe:
         rows.append(row)
         if len(rows) >= _BLOCK_ROWS:
             self.flush()
-
-    def _flush_every(self) -> None:
-        while not self._stop.wait(FLUSH_S):
-            try:
-                self.flush()
-            except OSError:
-                return
 
     def flush(self) -> None:
         with self._lock:

@@ -41,10 +41,10 @@ import tempfile
 import threading
 import time
 import traceback
-import types
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
+from types import ModuleType
 
 from cosim.engine.config import Config
 from cosim.engine.errors import CosimError, FmuError, NonFinite
@@ -234,7 +234,7 @@ def _start_without_main(process) -> None:
     here). The child needs nothing of it, so the main module is hidden while the start
     gathers what the child prepares."""
     main = sys.modules["__main__"]
-    sys.modules["__main__"] = types.ModuleType("__main__")   # no __file__, no __spec__
+    sys.modules["__main__"] = ModuleType("__main__")   # no __file__, no __spec__
     try:
         process.start()
     finally:
@@ -303,8 +303,8 @@ class _Child:
         return code is None
 
     def lines(self, wait: float, rows) -> list[str]:
-        """The progress lines that came within ``wait`` seconds; the whole rows that came,
-        as a flat list of floats, to ``rows(values)``."""
+        """The progress lines that came within ``wait`` seconds; the rows of the whole
+        blocks that came, to ``rows(list of rows)``."""
         fds = [self.fd] + ([self.rows_fd] if self.rows_fd is not None else [])
         ready, _, _ = select.select(fds, [], [], wait)
         if self.rows_fd in ready:
