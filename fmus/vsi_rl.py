@@ -1,8 +1,9 @@
 """FMU wrapper of :mod:`plants.vsi_rl`: two-level VSI feeding a star-connected RL load.
 
 Binds FMI names to the core and nothing else. Gates are held over each communication
-step, for which the core integrates exactly; ``van``..``vcn`` are the voltages applied
-during the step just completed (exact means over the step).
+step, for which the core integrates exactly (with a dead time ``t_dead``, its end and any
+current zero inside the step located in closed form); ``van``..``vcn`` are the voltages
+applied during the step just completed (exact means over the step).
 """
 from functools import partial
 
@@ -20,6 +21,8 @@ class VsiRlPlant(CoreSlave):
         self.parameter("Vdc", "V", "DC-link voltage", c)
         self.parameter("R", "Ohm", "load resistance per phase", c)
         self.parameter("L", "H", "load inductance per phase", c)
+        self.parameter("t_dead", "s", "dead time per leg after each gate edge (0: ideal switches); "
+                       "the free-wheeling diodes conduct meanwhile", c)
         for x in "abc":
             self.input(f"S{x}", None, f"leg {x} gate: 1 = upper switch on, 0 = lower on", 0,
                        kind=Integer)

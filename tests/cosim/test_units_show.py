@@ -118,7 +118,7 @@ def test_a_config_extends_a_scenario(tmp_path, built):
                    '[[fmus]]\nname = "plant"\n[fmus.start]\nR = 5.0\n'
                    '[[events]]\nat = 0.01\nset = "ctrl.I_ref"\nvalue = 5.0\n')
     c = experiment.load(str(cfg), ["stop_time=0.02"])
-    assert c.variables["Ts"] == 300e-6 and c.fmu("plant").start == {"Vdc": 520.0, "R": 5.0, "L": 10e-3}
+    assert c.variables["Ts"] == 300e-6 and c.fmu("plant").start == {"Vdc": 520.0, "R": 5.0, "L": 10e-3, "t_dead": 0.0}
     assert [(e.target, e.value) for e in c.events] == [(("ctrl", "I_ref"), 5.0)]
     assert len(c.connections) == 6 and c.fmu("ctrl").step == 300_000
     assert experiment.run(c, tmp_path / "run", plots=False)["status"] == "ok"

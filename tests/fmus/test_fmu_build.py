@@ -46,9 +46,10 @@ def test_model_description_fixes(built):
             assert u.get("dependencies") is not None  # state-only outputs: empty list
 
 
-def test_plant_fmu_equals_core(built):
-    fmu, vr = open_fmu(built["vsi_rl"], start={"R": 7.5, "L": 12e-3, "Vdc": 600.0})
-    core = VsiRl(Vdc=600.0, R=7.5, L=12e-3)
+@pytest.mark.parametrize("t_dead", [0.0, 3e-6])
+def test_plant_fmu_equals_core(built, t_dead):
+    fmu, vr = open_fmu(built["vsi_rl"], start={"R": 7.5, "L": 12e-3, "Vdc": 600.0, "t_dead": t_dead})
+    core = VsiRl(Vdc=600.0, R=7.5, L=12e-3, t_dead=t_dead)
     rng = random.Random(2)
     t = 0.0
     reals = [vr[n] for n in ("ia", "ib", "ic", "van", "vbn", "vcn")]
