@@ -58,7 +58,10 @@ difference). Every event is located inside the step in closed form: a dead time 
 ``i(t) = v/R + (i0 - v/R) exp(-R t/L)`` reaches zero at ``t = (L/R) log1p(-R i0/v)`` (for
 ``v`` against ``i0``). Between events every leg voltage is constant, so the exact
 exponential of the ideal case applies piecewise and the step stays exact to round-off;
-``van, vbn, vcn`` are the exact means. The switch counters count the commanded edges (a
+``van, vbn, vcn`` are the exact means, and ``dead_an, dead_bn, dead_cn`` integrate what the
+dead time took from the ideal-switch voltages of the commanded gates (the textbook
+estimate of its mean magnitude is ``t_dead f_sw Vdc`` in a leg, its fundamental about
+``4/pi`` of that, against the current). The switch counters count the commanded edges (a
 device turn-on cancelled by an edge back within ``t_dead`` is still counted; our
 controllers change a leg at most once per sample, far longer than ``t_dead``).
 
@@ -131,6 +134,11 @@ class VsiRl(CountedSwitches):
         switch counter).
     van, vbn, vcn : float
         Load phase voltages applied during the last step, V (zero before the first step).
+    dead_an, dead_bn, dead_cn : float
+        What the dead time took from them since the start, V s: the integral of the
+        ideal-switch phase voltage of the commanded gates minus the applied one (zero
+        without dead time; differences over any interval give its mean there, as the
+        switch counters give a switching frequency at any record step).
     n_on, n_com : list of 6 int
         Turn-ons and commutations of S1..S6 (read-only attributes; the lists of the switch
         counter, new lists after :meth:`reset`).
@@ -172,6 +180,7 @@ class VsiRl(CountedSwitches):
         self._cmd = (0, 0, 0)            # the command the legs follow (or will, after dead time)
         self._dead = _NO_DEAD            # dead time left per leg, s
         self._float = (False, False, False)
+        self.dead_an = self.dead_bn = self.dead_cn = 0.0
         self.van = self.vbn = self.vcn = 0.0
         self._invalidate()
         self._e = self._g = 0.0
@@ -210,7 +219,7 @@ class VsiRl(CountedSwitches):
         e = self._e
         g = self._g
         if self.t_dead > 0.0 and (gates != self._cmd or self._dead != _NO_DEAD):
-            self._step_dead(gates, h)
+            self._step_dead(gates, h, (van, vbn, vcn))
             return
         self.ia = self.ia * e + van * g
         self.ib = self.ib * e + vbn * g
@@ -221,7 +230,7 @@ class VsiRl(CountedSwitches):
         self._cmd = gates
 
     # -- dead time -------------------------------------------------------------------------
-    def _step_dead(self, gates, h):
+    def _step_dead(self, gates, h, ideal):
         """One step of ``h`` with dead time: a leg whose command changed at the step's start
         is off for ``t_dead`` (carried over into later steps if longer), then follows its
         command. While off, the diode that conducts is set by the sign of the phase current
@@ -293,6 +302,9 @@ class VsiRl(CountedSwitches):
                 flo[x] = False
         self.ia, self.ib, self.ic = i
         self.van, self.vbn, self.vcn = (a / h for a in area)
+        self.dead_an += ideal[0] * h - area[0]
+        self.dead_bn += ideal[1] * h - area[1]
+        self.dead_cn += ideal[2] * h - area[2]
         self._cmd, self._dead, self._float = gates, tuple(dead), tuple(flo)
 
     def _invalidate(self):

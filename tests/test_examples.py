@@ -44,6 +44,19 @@ def test_compare_against_a_plant_fmu(tmp_path, built):
     assert (tmp_path / "c" / "cmp" / "compare.md").is_file()
 
 
+def test_dead_time_table(tmp_path, built):
+    out = run("dead_time.py", "--out", str(tmp_path / "d"), "--stop", "0.12", "--ts", "100us", "--dead", "0,4us")
+    lines = (tmp_path / "d" / "dead_time.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = [dict(zip(head, line.split(","))) for line in lines[1:]]
+    assert [(r["controller"], r["t_dead_us"]) for r in rows] == [
+        ("classical", "0.0"), ("classical", "4.0"), ("fixed frequency", "0.0"), ("fixed frequency", "4.0")]
+    assert float(rows[0]["dead_an1_V"]) == 0.0 and float(rows[2]["dead_an1_V"]) == 0.0
+    ff = rows[3]   # PWM at 10 kHz: the loss is the textbook square wave's fundamental
+    assert 0.9 < float(ff["dead_an1_V"]) / float(ff["est_fund_V"]) < 1.1
+    assert "| fixed frequency | 100 | 4 |" in out
+
+
 @pytest.mark.parametrize("name", sorted(p.name for p in EXAMPLES.glob("*.py")))
 def test_every_example_is_tested(name):
     tested = Path(__file__).read_text()

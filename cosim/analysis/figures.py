@@ -46,6 +46,10 @@ and for multilevel converters (paper 001)::
                                      #    per second in p.u. of this frequency (the ASFS)
     [metrics.fundamentals]           # fundamental amplitude / base over the window
     vc1_pu = ["plant.v_c1", 30.0]    # -> vc1_pu
+    [metrics.harmonics]              # peak amplitude of one harmonic over the window
+    ia_h5_A = ["plant.ia", 5]        # -> ia_h5_A: the 5th (250 Hz at f1 = 50 Hz)
+    [metrics.rate_fundamentals]      # fundamental amplitude of a cumulative signal's mean
+    dead1_V = "plant.dead_an"        # rate over each record interval (an integral's mean)
     [metrics.thd_of]                 # more THDs: key -> signal
     vo = "plant.v_o"                 # -> thd_vo_h50_pct, thd_vo_full_pct
     [metrics.response]               # response to a reference step
@@ -74,7 +78,8 @@ from cosim.engine.errors import ConfigError
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
-         "switching_base_hz", "fundamentals", "thd_of", "response", "rms", "peak",
+         "switching_base_hz", "fundamentals", "harmonics", "rate_fundamentals", "thd_of", "response",
+         "rms", "peak",
          "rmse", "fsw", "peak_run", "rmse_run",
          *SIGNALS, *COUNTERS}
 _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
@@ -116,7 +121,14 @@ def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
             raise ConfigError(f"expected ['instance.variable', base > 0], got {value!r}", file,
                               f"metrics.fundamentals.{key}")
         out.append((f"metrics.fundamentals.{key}", value[0]))
+    for key, value in spec.get("harmonics", {}).items():
+        if not (isinstance(value, list) and len(value) == 2 and isinstance(value[0], str)
+                and isinstance(value[1], int) and not isinstance(value[1], bool) and value[1] >= 1):
+            raise ConfigError(f"expected ['instance.variable', harmonic order, an integer >= 1], "
+                              f"got {value!r}", file, f"metrics.harmonics.{key}")
+        out.append((f"metrics.harmonics.{key}", value[0]))
     out += [(f"metrics.thd_of.{k}", v) for k, v in spec.get("thd_of", {}).items()]
+    out += [(f"metrics.rate_fundamentals.{k}", v) for k, v in spec.get("rate_fundamentals", {}).items()]
     for table in ("rms", "peak", "peak_run"):
         out += [(f"metrics.{table}.{k}", v) for k, v in spec.get(table, {}).items()]
     for table in ("rmse", "rmse_run"):
@@ -185,7 +197,8 @@ def _check_top_level(spec: dict, file: str) -> None:
                                             and spec["switching_base_hz"] > 0):
         raise ConfigError(f"expected a frequency in Hz, a finite number > 0, got "
                           f"{spec['switching_base_hz']!r:.60}", file, "metrics.switching_base_hz")
-    for key in ("fundamentals", "thd_of", "rms", "peak", "peak_run", "rmse", "rmse_run", "fsw"):
+    for key in ("fundamentals", "harmonics", "rate_fundamentals", "thd_of", "rms", "peak", "peak_run", "rmse",
+                "rmse_run", "fsw"):
         if key in spec and not isinstance(spec[key], dict):
             raise ConfigError(f"expected a [metrics.{key}] table, got {spec[key]!r:.60}", file,
                               f"metrics.{key}")
@@ -276,6 +289,14 @@ class _Figures:
             raise m.MetricError(self.no_window)
         return self.data[self.w, self.col[name]]
 
+    def rate(self, name):    # a cumulative signal's mean rate over each interval of the window
+        if self.no_window:
+            raise m.MetricError(self.no_window)
+        if self.w.start < 1:
+            raise m.MetricError(f"{name}: the window starts at the first row; a rate needs the row before")
+        x = self.data[self.w.start - 1:self.w.stop, self.col[name]]
+        return np.diff(x) / self.dt
+
     def whole(self, name):   # a signal over the whole run
         return self.wdata[:, self.wcol[name]]
 
@@ -331,6 +352,10 @@ class _Figures:
         spec, dt, f1, H = self.spec, self.dt, self.f1, self.H
         for key, (ref, base) in spec.get("fundamentals", {}).items():
             self.put([key], lambda r=ref, b=base: abs(m.fundamental(self.x(r), dt, f1)) / b)
+        for key, (ref, order) in spec.get("harmonics", {}).items():
+            self.put([key], lambda r=ref, h=order: abs(m.fundamental(self.x(r), dt, h * f1)))
+        for key, ref in spec.get("rate_fundamentals", {}).items():
+            self.put([key], lambda r=ref: abs(m.fundamental(self.rate(r), dt, f1)))
         for key, ref in spec.get("thd_of", {}).items():
             self.put([f"thd_{key}_h50_pct"], lambda r=ref: m.thd(self.x(r), dt, f1, H))
             self.put([f"thd_{key}_full_pct"], lambda r=ref: m.thd_full(self.x(r), dt, f1))

@@ -81,6 +81,7 @@ def test_falling_edge_with_current_into_the_leg_reaching_zero_then_floating():
     m.step((1, 1, 0), 1e-9)            # the legs' commanded state before the edge (b's edge
     m._dead = (0.0, 0.0, 0.0)          # and a's are over)
     m.ia, m.ib, m.ic = i0
+    lost0 = m.dead_an
     m.step((0, 1, 0), h)
     v1 = (VDC / 3, VDC / 3, -2 * VDC / 3)           # v_aN = Vdc (diode), v_bN = Vdc, v_cN = 0
     tz = TAU * math.log((v1[0] / R - i0[0]) / (v1[0] / R))   # i_a reaches 0
@@ -95,6 +96,10 @@ def test_falling_edge_with_current_into_the_leg_reaching_zero_then_floating():
     mean_a = (v1[0] * tz + v3[0] * (h - td)) / h
     assert m.van == pytest.approx(mean_a, rel=1e-10)
     assert m.ia + m.ib + m.ic == pytest.approx(0.0, abs=1e-12)
+    assert m.dead_an - lost0 == pytest.approx((-VDC / 3 - mean_a) * h, rel=1e-10)   # ideal: a at 0 all along
+    before = m.dead_an
+    m.step((0, 1, 0), h)                  # no edge, no dead time: nothing more is lost
+    assert m.dead_an == before
 
 
 def test_a_dead_time_longer_than_the_step_carries_over():
@@ -179,5 +184,5 @@ def test_three_phases_against_solve_ivp_with_the_diode_logic_as_events(td, h, se
     ref = _reference(seq, h, td, (0.0, 0.0, 0.0))
     got = np.array(got)
     assert np.max(np.abs(ref)) > 5.0      # the currents really move
-    assert np.max(np.abs(got - ref)) < 1e-6
+    assert np.max(np.abs(got - ref)) < 1e-9   # the issue asks 1e-6 A; measured 1.5e-13 to 5.4e-12 A
     assert np.max(np.abs(got.sum(axis=1))) < 1e-9   # no neutral wire: they sum to zero
