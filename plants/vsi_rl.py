@@ -171,6 +171,8 @@ class VsiRl(CountedSwitches):
         self.R = check_range("R", self.R, 0.0, unit="ohm")
         self.L = check_range("L", self.L, 0.0, lo_open=True, unit="H")
         self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
+        if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
+            self._dead, self._float = _NO_DEAD, (False, False, False)   # switched off mid-way
         self._invalidate()
 
     def reset(self):

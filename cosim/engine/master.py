@@ -692,9 +692,13 @@ class Master:
         for i in c.insts:   # x's targets among them: nobody reads x before lim
             if i is not x and i.next < lim:
                 lim = i.next
+        for tg in x.targets:   # x itself, if it feeds itself: then not at all
+            if tg.next < lim:
+                lim = tg.next
         xs, tick, note = x.step, c.tick, self.note
         comp, do_step, h = x.comp, x.do_step, x.h
         rec_step, record, read = c.rec_step, c.record, self._read
+        report = self._report if self.progress else None
         read_at = -1
         while t < lim:
             if t == rec_next:   # a row: the values in effect at t
@@ -712,6 +716,9 @@ class Master:
                 self._check(s, x, "fmi2DoStep")
             t += xs
             c.n_fast += 1
+            if report is not None and not c.n_fast & 1023:   # a long run of it: progress too
+                c.t = t
+                report(c)
         x.next = t
         x.end = None if read_at == t else t   # its outputs at t are read already
         c.t, c.rec_next = t, rec_next

@@ -205,6 +205,7 @@ def _can_forkserver() -> bool:
 
 
 _FORKSERVER = None
+_MAIN_LOCK = threading.Lock()
 
 
 def _forkserver():
@@ -233,12 +234,13 @@ def _start_without_main(process) -> None:
     that is the script that started the cluster, with all it imports (0.15-0.3 s per run
     here). The child needs nothing of it, so the main module is hidden while the start
     gathers what the child prepares."""
-    main = sys.modules["__main__"]
-    sys.modules["__main__"] = ModuleType("__main__")   # no __file__, no __spec__
-    try:
-        process.start()
-    finally:
-        sys.modules["__main__"] = main
+    with _MAIN_LOCK:   # two threads starting at once must not keep the stand-in for good
+        main = sys.modules["__main__"]
+        sys.modules["__main__"] = ModuleType("__main__")   # no __file__, no __spec__
+        try:
+            process.start()
+        finally:
+            sys.modules["__main__"] = main
 
 
 def _portable(cfg: Config) -> Config:
@@ -259,6 +261,22 @@ class _Child:
             fcntl.fcntl(rw, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
         except (OSError, AttributeError):   # a lower limit here, or not Linux: it waits more
             pass
+        try:
+            self._start(cfg, mds, csv, crash_log, job, r, w, rr, rw)
+        except BaseException:   # no child: nothing is left open
+            for fd in (r, rr) if getattr(self, "_ends_closed", False) else (r, w, rr, rw):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+            raise
+        self.fd, self.rows_fd = r, rr
+        os.set_blocking(rr, False)
+        self.exitcode = None
+        self._buf = b""
+        self._rows = bytearray()
+
+    def _start(self, cfg, mds, csv, crash_log, job, r, w, rr, rw) -> None:
         self.proc = self.process = None
         if _can_fork():
             pid = os.fork()
@@ -271,9 +289,12 @@ class _Child:
             ends = [Connection(fd, readable=False) for fd in (w, rw)]   # passed as descriptors
             self.process = _forkserver().Process(target=_forkserver_child, name="cosim-master",
                                                  args=(str(job), _portable(cfg), csv, crash_log, *ends))
-            _start_without_main(self.process)
-            for end in ends:   # closes w and rw here
-                end.close()
+            try:
+                _start_without_main(self.process)
+            finally:
+                for end in ends:   # closes w and rw here, whether the start worked or not
+                    end.close()
+                self._ends_closed = True
             self.pid = self.process.pid
         else:
             (job / _JOB).write_bytes(pickle.dumps((_portable(cfg), csv, crash_log)))
@@ -283,11 +304,6 @@ class _Child:
         if self.process is None:
             os.close(w)
             os.close(rw)
-        self.fd, self.rows_fd = r, rr
-        os.set_blocking(rr, False)
-        self.exitcode = None
-        self._buf = b""
-        self._rows = bytearray()
 
     def alive(self) -> bool:
         if self.exitcode is not None:
@@ -363,6 +379,20 @@ class _Child:
         self.rows_fd = None
 
 
+def _held(fn):
+    """``fn`` with SIGINT held back while it runs (delivered when it returns), so a Ctrl-C
+    never lands between the lines taken from the recorder's queue and their write: the file
+    stays a prefix of the run. (In a process with other threads the signal may reach one
+    of them instead: then it is not held.)"""
+    def call(*args):
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return fn(*args)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    return call
+
+
 def _supervised(cfg, mds, csv, crash_log, job, progress, timeout) -> Outcome:
     (job / _NOTE).write_bytes(bytes(24))
     if mds is None:
@@ -370,14 +400,22 @@ def _supervised(cfg, mds, csv, crash_log, job, progress, timeout) -> Outcome:
     recorder = _csv(cfg, mds, csv, threaded=False)   # no thread before the fork
     if isinstance(recorder, Outcome):
         return recorder
-    child = _Child(cfg, mds, csv, crash_log, job)
+    try:
+        child = _Child(cfg, mds, csv, crash_log, job)
+    except BaseException:   # no child started (no memory for a fork, say): close results.csv
+        try:
+            recorder.close()
+        except OSError:
+            pass
+        raise
     t0 = time.perf_counter()
     flushed = t0
+    write, flush = _held(recorder.write_rows), _held(recorder.flush)
     ended, why = None, None   # how the run ended, if not by the child's own outcome
     try:
         try:
             while child.alive():
-                for line in child.lines(_POLL_S, recorder.write_rows):
+                for line in child.lines(_POLL_S, write):
                     if progress:
                         try:
                             fraction, wall = (float(x) for x in line.split())
@@ -386,14 +424,14 @@ def _supervised(cfg, mds, csv, crash_log, job, progress, timeout) -> Outcome:
                         progress(fraction, wall)
                 now = time.perf_counter()
                 if now - flushed > FLUSH_S:
-                    recorder.flush()
+                    flush()
                     flushed = now
                 if timeout is not None and now - t0 > timeout:
                     child.stop()
                     ended, why = "timeout", f"the run took longer than its timeout of {timeout:g} s wall time"
                     break
             end = time.perf_counter()
-            child.drain(recorder.write_rows)   # the rows the child sent before it ended
+            child.drain(write)   # the rows the child sent before it ended
         except KeyboardInterrupt:
             child.stop()
             ended, why, end = "interrupted", "interrupted (Ctrl-C)", time.perf_counter()

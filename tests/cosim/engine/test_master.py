@@ -171,3 +171,58 @@ def test_read_csv_of_a_run_without_rows(tmp_path):
         assert cols == ["time", "plant.y", "ctrl.u"] and data.shape == (0, 3)
         cols, data = read_csv(path, columns=["ctrl.u", "missing"])
         assert cols == ["time", "ctrl.u"] and data.shape == (0, 2)
+
+
+SELF_FED = """stop_time = 0.02
+[[fmus]]
+name = "plant"
+fmu = "pmsm"
+step = 25e-6
+[fmus.start]
+Sa = 1
+J = 1e-4
+theta_e0 = 1.0
+[[connections]]
+from = "plant.omega_m"
+to = "plant.TL"
+factor = 0.05
+[record]
+step = {record}
+"""
+
+
+@pytest.mark.parametrize("record", ["500e-6", "25e-6"])
+def test_the_tight_loop_changes_nothing_even_for_an_fmu_fed_by_itself(tmp_path, built, monkeypatch, record):
+    """A lone FMU is stepped in a tight loop between the times anything else happens
+    (Master._fast_forward). Its results are those of the general loop, also when its output
+    feeds its own input (a load torque from its own speed), which the loop must not skip."""
+    from cosim import experiment
+    from cosim.engine import master as M
+    from cosim.engine.recorder import read_csv
+
+    path = tmp_path / "self_fed.toml"
+    path.write_text(SELF_FED.format(record=record))
+    got = {}
+    for tight in (True, False):
+        if not tight:
+            monkeypatch.setattr(M.Master, "_fast_forward", lambda self, c, x: None)
+        info = experiment.run(experiment.load(str(path)), tmp_path / f"r{tight}", plots=False)
+        assert info["status"] == "ok"
+        got[tight] = read_csv(tmp_path / f"r{tight}" / "results.csv")[1]
+    assert got[True].shape == got[False].shape and (got[True] == got[False]).all()
+    assert abs(got[True][-1, 0] - 0.02) < 1e-12
+
+
+def test_a_lone_fmu_running_alone_all_along_still_reports_progress(tmp_path, built):
+    """One FMU, nothing else due: the tight loop may run to the stop time, and still says
+    how far it is (a progress report at most twice a second)."""
+    from cosim import experiment
+
+    path = tmp_path / "alone.toml"
+    path.write_text(SELF_FED.split("[[connections]]")[0].replace("stop_time = 0.02", "stop_time = 2.0")
+                    + "[record]\nstep = 2.0\n")   # 80 000 steps: seconds of wall time
+    seen = []
+    info = experiment.run(experiment.load(str(path)), tmp_path / "r", plots=False,
+                          progress=lambda fraction, wall: seen.append(fraction))
+    assert info["status"] == "ok" and info["fast_steps"] > 70000
+    assert any(0.0 < f < 1.0 for f in seen), seen

@@ -78,3 +78,16 @@ def test_rows_sent_just_before_the_child_ends_are_written(tmp_path, built, monke
     info = experiment.run(cfg, tmp_path / "r", plots=False)
     assert info["status"] == "ok"
     assert (tmp_path / "r" / "results.csv").read_bytes().count(b"\n") == 202
+
+
+def test_a_child_that_cannot_start_leaves_no_descriptor_open(tmp_path, monkeypatch):
+    def no_fork():
+        raise OSError(12, "Cannot allocate memory")
+
+    monkeypatch.setattr(supervise, "_can_fork", lambda: True)
+    monkeypatch.setattr(os, "fork", no_fork)
+    before = len(os.listdir("/proc/self/fd"))
+    for _ in range(3):
+        with pytest.raises(OSError, match="allocate"):
+            supervise._Child(None, None, tmp_path / "r.csv", tmp_path / "crash.log", tmp_path)
+    assert len(os.listdir("/proc/self/fd")) == before
