@@ -34,11 +34,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from cosim import experiment  # noqa: E402
 
-ECOS = """
-import json, sys, time
-from ecospy import EcosSimulation
-ssp, stop = sys.argv[1], float(sys.argv[2])
-with EcosSimulation(ssp_path=ssp, step_size=25e-6) as sim:
+# the timed part, the same for both: init, step_until alone timed, terminate
+_TIMED = """
+with {make} as sim:
     sim.init(parameter_set="default")
     t0 = time.perf_counter()
     sim.step_until(stop)
@@ -46,27 +44,24 @@ with EcosSimulation(ssp_path=ssp, step_size=25e-6) as sim:
     sim.terminate()
 print("WALL " + json.dumps(wall))
 """
-
+ECOS = """
+import json, sys, time
+from ecospy import EcosSimulation
+ssp, stop = sys.argv[1], float(sys.argv[2])
+""" + _TIMED.format(make="EcosSimulation(ssp_path=ssp, step_size=25e-6)")
 
 # the same system built with ecospy's structure API: each FMU with its step as a hint
 ECOS_API = """
 import json, sys, time
 from ecospy import EcosSimulation, EcosSimulationStructure
 spec, stop = json.loads(sys.argv[1]), float(sys.argv[2])
-with EcosSimulationStructure() as ss:
-    for name, path, step in spec["models"]:
-        ss.add_model(name, path, step)
-    for kind, src, dst in spec["connections"]:
-        getattr(ss, f"make_{kind}_connection")(src, dst)
-    ss.add_parameter_set("default", spec["start"])
-    with EcosSimulation(structure=ss, step_size=spec["base"]) as sim:
-        sim.init(parameter_set="default")
-        t0 = time.perf_counter()
-        sim.step_until(stop)
-        wall = time.perf_counter() - t0
-        sim.terminate()
-print("WALL " + json.dumps(wall))
-"""
+ss = EcosSimulationStructure()
+for name, path, step in spec["models"]:
+    ss.add_model(name, path, step)
+for kind, src, dst in spec["connections"]:
+    getattr(ss, f"make_{kind}_connection")(src, dst)
+ss.add_parameter_set("default", spec["start"])
+""" + _TIMED.format(make='EcosSimulation(structure=ss, step_size=spec["base"])')
 
 
 def structure(cfg) -> dict:
