@@ -179,7 +179,6 @@ class VsiRl(CountedSwitches):
         """Zero currents, gates (0, 0, 0), voltages and counters; no leg in dead time."""
         self.ia = self.ib = self.ic = 0.0
         self._sw.reset()
-        self._cmd = (0, 0, 0)            # the command the legs follow (or will, after dead time)
         self._dead = _NO_DEAD            # dead time left per leg, s
         self._float = (False, False, False)
         self.dead_an = self.dead_bn = self.dead_cn = 0.0
@@ -210,7 +209,8 @@ class VsiRl(CountedSwitches):
         # Tuples equal to the applied state skip the checks (already validated). Checked
         # after h, so a rejected call leaves currents and counters untouched.
         sw = self._sw
-        if type(gates) is not tuple or gates != sw.gates:
+        prev = sw.gates   # the command before this step (edges start dead times)
+        if type(gates) is not tuple or gates != prev:
             gates = sw.apply(gates)
         Sa, Sb, Sc = gates
         Vdc = self.Vdc
@@ -220,8 +220,8 @@ class VsiRl(CountedSwitches):
         vcn = Vdc * Sc - vnN
         e = self._e
         g = self._g
-        if self.t_dead > 0.0 and (gates != self._cmd or self._dead != _NO_DEAD):
-            self._step_dead(gates, h, (van, vbn, vcn))
+        if self.t_dead > 0.0 and (gates != prev or self._dead != _NO_DEAD):
+            self._step_dead(gates, prev, h, (van, vbn, vcn))
             return
         self.ia = self.ia * e + van * g
         self.ib = self.ib * e + vbn * g
@@ -229,13 +229,12 @@ class VsiRl(CountedSwitches):
         self.van = van
         self.vbn = vbn
         self.vcn = vcn
-        self._cmd = gates
 
     # -- dead time -------------------------------------------------------------------------
-    def _step_dead(self, gates, h, ideal):
-        """One step of ``h`` with dead time: a leg whose command changed at the step's start
-        is off for ``t_dead`` (carried over into later steps if longer), then follows its
-        command. While off, the diode that conducts is set by the sign of the phase current
+    def _step_dead(self, gates, cmd, h, ideal):
+        """One step of ``h`` with dead time (``cmd``: the gates commanded before ``gates``):
+        a leg whose command changed at the step's start is off for ``t_dead`` (carried over
+        into later steps if longer), then follows its command. While off, the diode that conducts is set by the sign of the phase current
         (``i > 0``, out of the leg: the lower diode, ``v_xN = 0``; ``i < 0``: the upper one,
         ``v_xN = Vdc``); a current that is zero, or reaches zero, leaves the leg floating
         (its current stays zero) until its dead time ends. With one leg floating the other
@@ -247,7 +246,7 @@ class VsiRl(CountedSwitches):
         exact exponential, so the step is exact to round-off. ``van, vbn, vcn`` are the
         exact mean phase voltages over the step (a floating phase's is 0: no current, no
         voltage across its R and L)."""
-        cmd, dead, flo = self._cmd, list(self._dead), list(self._float)
+        dead, flo = list(self._dead), list(self._float)
         for x in range(3):
             if gates[x] != cmd[x]:   # a commanded edge: the leg is off for t_dead from now
                 dead[x], flo[x] = self.t_dead, False
@@ -307,7 +306,7 @@ class VsiRl(CountedSwitches):
         self.dead_an += ideal[0] * h - area[0]
         self.dead_bn += ideal[1] * h - area[1]
         self.dead_cn += ideal[2] * h - area[2]
-        self._cmd, self._dead, self._float = gates, tuple(dead), tuple(flo)
+        self._dead, self._float = tuple(dead), tuple(flo)
 
     def _invalidate(self):
         # NaN never compares equal, so the next step recomputes (e, g); three float keys

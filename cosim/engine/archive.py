@@ -140,9 +140,10 @@ def extract(path, dest, keep=None) -> Path:
         try:
             dest.mkdir(parents=True, exist_ok=True)
             for info in infos:
-                if keep is not None and not keep(info.filename.replace("\\", "/")):
+                name = info.filename.replace("\\", "/")
+                if keep is not None and not keep(name):
                     continue
-                parts = PurePosixPath(info.filename.replace("\\", "/")).parts
+                parts = PurePosixPath(name).parts
                 if not parts:
                     continue
                 target = dest.joinpath(*parts)
