@@ -574,7 +574,9 @@ class Master:
             record=record, edge_rows=record if cfg.record_edges else None, last_report=wall0,
             wall0=wall0,
             # FMUs that may step alone between grid times (see _fast_forward)
-            lone=sorted((i for i in rest if not i.grouped and not i.always_read), key=lambda i: i.step))
+            # (not one that feeds itself: its inputs change with its own steps)
+            lone=sorted((i for i in rest if not i.grouped and not i.always_read and i not in i.targets),
+                        key=lambda i: i.step))
 
     def _apply_events(self, c: "_Clock") -> None:
         """1. Events due at t: an input or tunable parameter set."""
@@ -692,9 +694,6 @@ class Master:
         for i in c.insts:   # x's targets among them: nobody reads x before lim
             if i is not x and i.next < lim:
                 lim = i.next
-        for tg in x.targets:   # x itself, if it feeds itself: then not at all
-            if tg.next < lim:
-                lim = tg.next
         xs, tick, note = x.step, c.tick, self.note
         comp, do_step, h = x.comp, x.do_step, x.h
         rec_step, record, read = c.rec_step, c.record, self._read
