@@ -1,7 +1,8 @@
 """FMU wrapper of :mod:`plants.pmsm`: two-level VSI feeding a PMSM with mechanical dynamics.
 
 The gates and the load torque are held over each communication step; the core integrates
-with RK4 at an internal step of at most ``h_int``.
+with RK4 at an internal step of at most ``h_int`` (with a dead time ``t_dead``, also cut at
+its end and at each diode event, located inside the step).
 """
 from functools import partial
 
@@ -28,6 +29,8 @@ class PmsmPlant(CoreSlave):
                        kind=Boolean, tunable=False)
         self.parameter("omega_m0", "rad/s", "initial (or locked) mechanical speed", c, tunable=False)
         self.parameter("theta_e0", "rad", "initial electrical rotor angle", c, tunable=False)
+        self.parameter("t_dead", "s", "dead time per leg after each gate edge (0: ideal switches); "
+                       "the free-wheeling diodes conduct meanwhile", c)
         for x in "abc":
             self.input(f"S{x}", None, f"leg {x} gate: 1 = upper switch on, 0 = lower on", 0, kind=Integer)
         self.input("TL", "N.m", "load torque (motor convention: J dw/dt = Te - TL - B w)", 0.0)
@@ -44,6 +47,10 @@ class PmsmPlant(CoreSlave):
         for x in "abc":
             self.output(f"v{x}n", "V", f"phase {x} voltage to the neutral, over the last step",
                         partial(getattr, c, f"v{x}n"))
+        for x in "abc":
+            self.output(f"dead_{x}n", "V.s", f"phase {x}: integral since the start of what the dead time "
+                        "took from the ideal-switch voltage of the commanded gates (0 without dead time)",
+                        partial(getattr, c, f"dead_{x}n"))
         self.switch_counters(c)
 
     def step(self, t, h):

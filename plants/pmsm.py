@@ -70,8 +70,42 @@ voltages and the parameter combinations precomputed by :meth:`Pmsm.validate` and
 substep count cached per ``h``. Free, a substep costs 4 (cos, sin) pairs; locked, the
 angles of stages 2 and 3 coincide and stage 4's is the next substep's first, so 2 pairs.
 
+Dead time
+---------
+With ``t_dead > 0`` (default 0: the paper's ideal switches, and the code path and results
+of before) a leg whose commanded gate changes turns its conducting switch off at once and
+the other on ``t_dead`` later (a new edge within that time restarts it; a dead time longer
+than the step carries over). While both switches of a leg are off the free-wheeling diode
+of the current's direction conducts: the lower one (``v_xN = 0``) for ``i_x > 0``, out of
+the leg, the upper one (``v_xN = Vdc``) for ``i_x < 0``. A diode's current that reaches
+zero cannot reverse: the leg floats, its current stays zero and its voltage is whatever
+keeps it so. With no neutral wire the other two phases then carry ``+-i`` in series; the
+floating leg's voltage is the neutral's plus its back-EMF (plus, for ``Ld != Lq``, the
+flux the other currents induce in it), and it is solved at every RK stage from
+``di_x/dt = 0``, which is linear in that voltage for any ``Ld``, ``Lq``. When it would leave
+``[0, Vdc]`` (the back-EMF pushing the leg past a rail) that rail's diode conducts and the
+current leaves zero on its side. Two floating legs leave no current; three (a start at
+rest with every leg switched) leave the back-EMF alone, and the diodes rectify it when the
+line-to-line back-EMF exceeds ``Vdc``.
+
+Between events the leg modes are fixed and RK4 integrates as above. The step is cut at
+the sub-steps and at every dead-time end; an event inside a piece (a diode current
+reaching zero, a floating voltage reaching a rail) is located with
+``scipy.optimize.brentq`` on that piece's RK4 solution to 1e-15 s, the piece is cut there
+and the mode changes (a floating current is then set to exactly zero, removing RK4's
+residue). So the located event is as accurate as the RK4 solution it is found on, and the
+ideal case's error estimate holds piecewise. tests/plants/test_pmsm_dead_time.py checks
+against an independent integration, the machine in phase quantities with the diode logic
+as ``solve_ivp`` events (``Ld = Lq``): within 1.5e-11 A over every kind of event; for
+``Ld != Lq`` that a floating current stays at zero on the RK4 solution itself. The dead-time
+path is plain Python too, a few times slower than the ideal step, and is taken only in
+steps with a leg in dead time. ``dead_an, dead_bn, dead_cn`` integrate what the dead time
+took from the ideal-switch phase voltages of the commanded gates (V s), as in
+:mod:`plants.vsi_rl`; the gates stay the commanded states, and the switch counters count
+the commanded edges.
+
 Outputs ``van, vbn, vcn`` are the phase voltages applied during the last step (exact means
-over it). ``ia, ib, ic, omega_e, Te`` are computed from the state when read (inverse Park
+over it; with dead time, the RK4 quadrature of the stage values). ``ia, ib, ic, omega_e, Te`` are computed from the state when read (inverse Park
 and Clarke of :mod:`plants.frames`), so they always agree with it. Switch counters ``n_on``,
 ``n_com`` as in :mod:`plants.vsi_rl` (:class:`plants.switching.TwoLevelSwitchCounter`).
 
@@ -97,6 +131,7 @@ speed_locked bool     False     our choice: True holds omega_m (constant-speed t
 omega_m0     rad/s    0.0       our choice: initial (or locked) mechanical speed
 theta_e0     rad      0.0       our choice: initial electrical angle of the d axis
 h_int        s        2.5e-6    our choice: largest internal RK4 step (see Integration)
+t_dead       s        0         our choice: per-leg dead time (0 to 1 ms); the paper has none
 ============ ======== ========= ================================================================
 """
 from __future__ import annotations
@@ -108,6 +143,15 @@ from plants.params import ParameterError, check_range, check_whole
 from plants.switching import CountedSwitches, TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages
 
 _TWO_PI = 2.0 * math.pi
+_R3 = 0.5 * math.sqrt(3.0)
+
+# Dead time: leg modes, and the per-step guard (each event ends a dead time, blocks a diode
+# or lets one conduct, a few per leg and dead time; the sub-steps come on top).
+_ON, _LO, _HI, _FL = 0, 1, 2, 3   # as commanded; lower diode; upper diode; floating
+_NO_DEAD = (0.0, 0.0, 0.0)
+_ALL_ON = (_ON, _ON, _ON)
+_MAX_EVENTS = 24
+_XTOL = 1e-15   # s: event times are located to this on the sub-step's RK4 solution
 
 
 def _wrap(theta):
@@ -143,10 +187,12 @@ class Pmsm(CountedSwitches):
         Initial electrical angle of the d axis from phase a, rad.
     h_int : float
         Largest internal RK4 step, s (> 0).
+    t_dead : float
+        Dead time per leg, s (0 to 1e-3; 0: ideal switches).
 
     Attributes
     ----------
-    Vdc, Rs, Ld, Lq, psi_pm, p, J, B, speed_locked, omega_m0, theta_e0, h_int
+    Vdc, Rs, Ld, Lq, psi_pm, p, J, B, speed_locked, omega_m0, theta_e0, h_int, t_dead
         Plain attributes; whoever changes them between steps calls :meth:`validate`, which
         also recomputes the derived constants the step uses.
     id, iq : float
@@ -164,6 +210,8 @@ class Pmsm(CountedSwitches):
         Electromagnetic torque, N m (read-only, from the state).
     van, vbn, vcn : float
         Phase voltages to the neutral during the last step, V (zero before the first step).
+    dead_an, dead_bn, dead_cn : float
+        What the dead time took from them since the start, V s (zero without dead time).
     gates : tuple of 3 int
         Last applied gate state (read-only).
     n_on, n_com : list of 6 int
@@ -176,7 +224,8 @@ class Pmsm(CountedSwitches):
     """
 
     def __init__(self, Vdc=700.0, Rs=0.1379, Ld=19.43e-3, Lq=19.43e-3, psi_pm=0.42675, p=3,
-                 J=0.01, B=0.0, speed_locked=False, omega_m0=0.0, theta_e0=0.0, h_int=2.5e-6):
+                 J=0.01, B=0.0, speed_locked=False, omega_m0=0.0, theta_e0=0.0, h_int=2.5e-6,
+                 t_dead=0.0):
         self.Vdc = Vdc
         self.Rs = Rs
         self.Ld = Ld
@@ -189,6 +238,7 @@ class Pmsm(CountedSwitches):
         self.omega_m0 = omega_m0
         self.theta_e0 = theta_e0
         self.h_int = h_int
+        self.t_dead = t_dead
         self._sw = TwoLevelSwitchCounter()
         self._fresh = False
         self.validate()
@@ -199,7 +249,8 @@ class Pmsm(CountedSwitches):
         """Check the parameters, store them as floats (``p`` as int), precompute constants.
 
         Accepted: ``Vdc > 0``, ``Rs >= 0``, ``Ld > 0``, ``Lq > 0``, ``psi_pm >= 0``, ``p`` an
-        integer >= 1, ``J > 0``, ``B >= 0``, ``h_int > 0``, ``speed_locked`` a bool (or 0/1),
+        integer >= 1, ``J > 0``, ``B >= 0``, ``h_int > 0``, ``0 <= t_dead <= 1e-3``,
+        ``speed_locked`` a bool (or 0/1),
         ``omega_m0`` and ``theta_e0`` finite. Before the first step since construction or
         :meth:`reset`, also sets ``omega_m = omega_m0`` and ``theta_e = theta_e0``.
 
@@ -217,6 +268,9 @@ class Pmsm(CountedSwitches):
         self.J = check_range("J", self.J, 0.0, lo_open=True, unit="kg m^2")
         self.B = check_range("B", self.B, 0.0, unit="N m s/rad")
         self.h_int = check_range("h_int", self.h_int, 0.0, lo_open=True, unit="s")
+        self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
+        if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
+            self._dead, self._mode = _NO_DEAD, _ALL_ON   # switched off mid-way
         if self.speed_locked not in (True, False):  # also accepts 0/1 and numpy bools
             raise ParameterError("speed_locked", self.speed_locked, "{False, True}")
         self.speed_locked = bool(self.speed_locked)
@@ -266,11 +320,14 @@ class Pmsm(CountedSwitches):
     # -- state ---------------------------------------------------------------------------
     def reset(self):
         """Zero currents, ``omega_m = omega_m0``, ``theta_e = theta_e0``, gates (0, 0, 0),
-        zero voltages and counters."""
+        zero voltages and counters; no leg in dead time."""
         self.id = self.iq = 0.0
         self.omega_m = self.omega_m0
         self.theta_e = _wrap(self.theta_e0)
         self.van = self.vbn = self.vcn = 0.0
+        self.dead_an = self.dead_bn = self.dead_cn = 0.0
+        self._dead = _NO_DEAD      # dead time left per leg, s
+        self._mode = _ALL_ON       # per leg: _ON, _LO, _HI (a diode conducts) or _FL (floats)
         self._sw.reset()
         self._fresh = True
 
@@ -311,7 +368,8 @@ class Pmsm(CountedSwitches):
             Load torque, N m, motor convention (``J dw/dt = Te - TL - B w``); ignored when
             ``speed_locked``.
         h : float
-            Step, s (> 0), split into ``ceil(h / h_int)`` equal RK4 substeps.
+            Step, s (> 0), split into ``ceil(h / h_int)`` equal RK4 substeps (with dead
+            time, also at its ends and events).
 
         Raises
         ------
@@ -323,8 +381,12 @@ class Pmsm(CountedSwitches):
             self._set_step(h)
         tlj = TL * self._iJ  # before the gates: a bad TL leaves the counters untouched
         sw = self._sw
-        if type(gates) is not tuple or gates != sw.gates:
+        prev = sw.gates   # the command before this step (edges start dead times)
+        if type(gates) is not tuple or gates != prev:
             gates = sw.apply(gates)
+        if self.t_dead > 0.0 and (gates != prev or self._dead != _NO_DEAD):
+            self._step_dead(gates, prev, tlj, h)
+            return
         van, vbn, vcn, uad, ubd, uaq, ubq = self._vtab[gates]
         n = self._n
         hs = self._hs
@@ -438,6 +500,223 @@ class Pmsm(CountedSwitches):
         self.vcn = vcn
         self._fresh = False
 
+    # -- dead time -------------------------------------------------------------------------
+    def _rates(self, i_d, i_q, w, th, mode, u, tlj):
+        """Right side at one RK stage with the legs in ``mode``; ``u`` holds the known leg
+        voltages to N (``None`` for a floating leg, solved here so that its current stays
+        zero). Returns ``(di_d/dt, di_q/dt, domega_m/dt, u)`` with every leg voltage."""
+        c = math.cos(th)
+        s = math.sin(th)
+        cs = (c, -0.5 * c + _R3 * s, -0.5 * c - _R3 * s)    # cos(theta_e - phi_x)
+        sn = (s, -0.5 * s - _R3 * c, -0.5 * s + _R3 * c)    # sin(theta_e - phi_x)
+        Ld, Lq = self.Ld, self.Lq
+        fl = [x for x in range(3) if mode[x] == _FL]
+        if fl:
+            u = [0.0 if v is None else v for v in u]
+            vd = (2.0 / 3.0) * (cs[0] * u[0] + cs[1] * u[1] + cs[2] * u[2])
+            vq = (-2.0 / 3.0) * (sn[0] * u[0] + sn[1] * u[1] + sn[2] * u[2])
+            a = vd / Ld - self._rd * i_d + self._cd * w * i_q
+            b = vq / Lq - self._rq * i_q - w * (self._cq * i_d + self._eq)
+            we = self._pf * w
+            # di_x/dt = g_x + sum over floating y of M_xy u_y (linear in the leg voltages)
+            g = [cs[x] * a - sn[x] * b - we * (sn[x] * i_d + cs[x] * i_q) for x in range(3)]
+
+            def m(x, y):
+                return (2.0 / 3.0) * (cs[x] * cs[y] / Ld + sn[x] * sn[y] / Lq)
+            if len(fl) == 1:
+                x, = fl
+                u[x] = -g[x] / m(x, x)
+            else:   # two or three float: no current; with three, leg a's level is free
+                x, y = fl[-2:]
+                mxx, mxy, myy = m(x, x), m(x, y), m(y, y)
+                det = mxx * myy - mxy * mxy   # > 0: the two phases are 2 pi / 3 apart
+                u[x] = (-g[x] * myy + g[y] * mxy) / det
+                u[y] = (-g[y] * mxx + g[x] * mxy) / det
+                if len(fl) == 3:   # centred in the DC link: the diodes see the extremes
+                    u_shift = 0.5 * (self.Vdc - max(u) - min(u))
+                    u = [v + u_shift for v in u]
+        vd = (2.0 / 3.0) * (cs[0] * u[0] + cs[1] * u[1] + cs[2] * u[2])
+        vq = (-2.0 / 3.0) * (sn[0] * u[0] + sn[1] * u[1] + sn[2] * u[2])
+        a = vd / Ld - self._rd * i_d + self._cd * w * i_q
+        b = vq / Lq - self._rq * i_q - w * (self._cq * i_d + self._eq)
+        dw = 0.0 if self.speed_locked else i_q * (self._kt1 + self._kt2 * i_d) - self._bj * w - tlj
+        return a, b, dw, u
+
+    def _piece(self, x0, th0, dt, mode, u, tlj):
+        """One RK4 step of ``dt`` from ``x0 = (i_d, i_q, omega_m, angle since th0)`` with the
+        legs in ``mode``. Returns the new state and the integral of the phase voltages
+        ``u_x - mean(u)`` over ``dt`` (RK4's weights on the stage values)."""
+        i_d, i_q, w, dth = x0
+        pf = self._pf
+        h2 = 0.5 * dt
+        a1, b1, m1, u1 = self._rates(i_d, i_q, w, th0 + dth, mode, u, tlj)
+        w2 = w + h2 * m1
+        a2, b2, m2, u2 = self._rates(i_d + h2 * a1, i_q + h2 * b1, w2, th0 + dth + h2 * pf * w,
+                                     mode, u, tlj)
+        w3 = w + h2 * m2
+        a3, b3, m3, u3 = self._rates(i_d + h2 * a2, i_q + h2 * b2, w3, th0 + dth + h2 * pf * w2,
+                                     mode, u, tlj)
+        w4 = w + dt * m3
+        a4, b4, m4, u4 = self._rates(i_d + dt * a3, i_q + dt * b3, w4, th0 + dth + dt * pf * w3,
+                                     mode, u, tlj)
+        h6 = dt / 6.0
+        x1 = (i_d + h6 * (a1 + 2.0 * (a2 + a3) + a4), i_q + h6 * (b1 + 2.0 * (b2 + b3) + b4),
+              w + h6 * (m1 + 2.0 * (m2 + m3) + m4), dth + h6 * pf * (w + 2.0 * (w2 + w3) + w4))
+        area = []
+        for k in range(3):
+            uk = (u1[k] + 2.0 * (u2[k] + u3[k]) + u4[k]) - (
+                sum(u1) + 2.0 * (sum(u2) + sum(u3)) + sum(u4)) / 3.0
+            area.append(h6 * uk)
+        return x1, area
+
+    def _phase_current(self, x, state, th):
+        """``i_x`` of leg ``x`` from ``state = (i_d, i_q, ...)`` at angle ``th``."""
+        t = th - (0.0, _TWO_PI / 3.0, -_TWO_PI / 3.0)[x]
+        return math.cos(t) * state[0] - math.sin(t) * state[1]
+
+    def _known(self, gates, mode):
+        Vdc = self.Vdc
+        return [Vdc * gates[x] if mode[x] == _ON else 0.0 if mode[x] == _LO
+                else Vdc if mode[x] == _HI else None for x in range(3)]
+
+    def _settle(self, state, th, gates, mode, tlj):
+        """Modes at a point where something changed: a floating leg whose voltage would
+        leave ``[0, Vdc]`` conducts through the diode of that rail instead (the extreme
+        one first; the others are solved again)."""
+        for _ in range(3):
+            fl = [x for x in range(3) if mode[x] == _FL]
+            if not fl:
+                return
+            u = self._rates(state[0], state[1], state[2], th, mode,
+                            self._known(gates, mode), tlj)[3]
+            over = max(fl, key=lambda x: max(-u[x], u[x] - self.Vdc))
+            if 0.0 <= u[over] <= self.Vdc:
+                return
+            mode[over] = _LO if u[over] < 0.0 else _HI
+
+    def _violation(self, x, state, th, gates, mode, tlj):
+        """How far leg ``x`` is past what its mode allows (> 0: an event happened): a
+        diode's current of the wrong sign, a floating leg's voltage outside the DC link."""
+        if mode[x] == _LO:
+            return -self._phase_current(x, state, th)
+        if mode[x] == _HI:
+            return self._phase_current(x, state, th)
+        u = self._rates(state[0], state[1], state[2], th, mode, self._known(gates, mode), tlj)[3]
+        return max(-u[x], u[x] - self.Vdc)
+
+    def _step_dead(self, gates, cmd, tlj, h):
+        """One step of ``h`` with dead time (``cmd``: the gates commanded before ``gates``).
+
+        A leg whose command changed is off for ``t_dead`` (carried into later steps when
+        longer), then follows its command. While off, the diode of the current's direction
+        conducts (``i_x > 0``: the lower one, ``v_xN = 0``; ``i_x < 0``: the upper one,
+        ``v_xN = Vdc``). A current that reaches zero leaves the leg floating: its voltage is
+        whatever keeps its current zero (solved at every RK stage, linear in the leg voltage
+        for any ``Ld``, ``Lq``; with no neutral wire the other two phases carry ``+-i``), until
+        that voltage would leave ``[0, Vdc]`` (the back-EMF pushing against a rail): then
+        that rail's diode conducts. Two floating legs leave no current.
+
+        The step is cut at the sub-steps of :meth:`_set_step` and at every dead-time end;
+        within a piece the modes are fixed and RK4 integrates as in the ideal case. An
+        event inside a piece (a diode current reaching zero, a floating voltage reaching a
+        rail) is located with ``scipy.optimize.brentq`` on the piece's RK4 solution, to
+        ``_XTOL``, the piece is cut there and the modes change."""
+        from scipy.optimize import brentq   # only with dead time: the ideal path stays light
+
+        dead, mode = list(self._dead), list(self._mode)
+        th0 = self.theta_e
+        state = (self.id, self.iq, self.omega_m, 0.0)
+        for x in range(3):
+            if gates[x] != cmd[x]:   # a commanded edge: the leg is off for t_dead from now
+                dead[x] = self.t_dead
+                i = self._phase_current(x, state, th0)
+                mode[x] = _LO if i > 0.0 else _HI if i < 0.0 else _FL
+        self._settle(state, th0, gates, mode, tlj)
+        n, hs = self._n, self._hs
+        area = [0.0, 0.0, 0.0]
+        t, k, events = 0.0, 1, 0
+        while t < h:
+            t_grid = h if k >= n else k * hs
+            dt = t_grid - t
+            for x in range(3):
+                if 0.0 < dead[x] < dt:
+                    dt = dead[x]
+            u = self._known(gates, mode)
+            new, inc = self._piece(state, th0, dt, mode, u, tlj)
+            late = [x for x in range(3) if mode[x] != _ON
+                    and self._violation(x, new, th0 + new[3], gates, mode, tlj) > 0.0]
+            hit = None
+            if late:
+                events += 1
+                if events > _MAX_EVENTS:
+                    raise RuntimeError(f"dead time: more than {_MAX_EVENTS} events in one "
+                                       f"step of {h!r} s")
+                for x in late:
+                    def f(tau, x=x):
+                        end = self._piece(state, th0, tau, mode, u, tlj)[0]
+                        return self._violation(x, end, th0 + end[3], gates, mode, tlj)
+                    lo = 0.0
+                    if not f(lo) < 0.0:   # on the edge at the start (a mode just entered)
+                        lo = next((dt * 2.0 ** -j for j in range(40, 0, -1)
+                                   if f(dt * 2.0 ** -j) < 0.0), None)
+                    # None: it leaves at once (e.g. floating from a zero current while
+                    # the back-EMF already pulls the leg below its rail)
+                    tau = 0.0 if lo is None else brentq(f, lo, dt, xtol=_XTOL)
+                    if hit is None or tau < hit[0]:
+                        hit = (tau, x)
+            if hit is not None:
+                dt = hit[0]
+                new, inc = self._piece(state, th0, dt, mode, u, tlj)
+            state = new
+            ended = False
+            for x in range(3):
+                area[x] += inc[x]
+                if dead[x] > 0.0:
+                    dead[x] = dead[x] - dt if dead[x] - dt > 1e-15 * h else 0.0
+                    if dead[x] == 0.0:
+                        mode[x], ended = _ON, True
+            if hit is None and dt == t_grid - t:
+                t, k = t_grid, k + 1
+            else:
+                t += dt
+            th = th0 + state[3]
+            if hit is not None:
+                x = hit[1]
+                if mode[x] in (_LO, _HI):   # the diode blocks: the leg floats from here
+                    mode[x] = _FL
+                else:                        # the floating leg reached a rail: its diode
+                    u_x = self._rates(state[0], state[1], state[2], th, mode,
+                                      self._known(gates, mode), tlj)[3][x]
+                    mode[x] = _LO if u_x < 0.5 * self.Vdc else _HI
+            state = self._project(state, th, mode)
+            if hit is not None or ended:   # a leg's voltage jumped: the floating ones move
+                self._settle(state, th, gates, mode, tlj)
+        i_d, i_q, w, dth = state
+        self.id, self.iq = i_d, i_q
+        if not self.speed_locked:
+            self.omega_m = w
+        t = (th0 + dth) % _TWO_PI
+        self.theta_e = 0.0 if t >= _TWO_PI else t
+        ideal = self._vtab[gates][:3]
+        self.van, self.vbn, self.vcn = (a / h for a in area)
+        self.dead_an += ideal[0] * h - area[0]
+        self.dead_bn += ideal[1] * h - area[1]
+        self.dead_cn += ideal[2] * h - area[2]
+        self._dead, self._mode = tuple(dead), tuple(mode)
+        self._fresh = False
+
+    def _project(self, state, th, mode):
+        """Floating currents back to exactly zero (RK4 keeps them there to its own order)."""
+        fl = [x for x in range(3) if mode[x] == _FL]
+        if not fl:
+            return state
+        if len(fl) > 1:
+            return (0.0, 0.0) + tuple(state[2:])
+        t = th - (0.0, _TWO_PI / 3.0, -_TWO_PI / 3.0)[fl[0]]
+        c, s = math.cos(t), math.sin(t)
+        i = c * state[0] - s * state[1]   # (c, -s) is a unit vector: one step removes i_x
+        return (state[0] - i * c, state[1] + i * s) + tuple(state[2:])
+
     def outputs(self):
         """State, derived quantities, voltages of the last step and counters.
 
@@ -445,11 +724,13 @@ class Pmsm(CountedSwitches):
         -------
         dict
             Keys ``ia, ib, ic, id, iq`` (A), ``theta_e`` (rad, in [0, 2 pi)), ``omega_m``,
-            ``omega_e`` (rad/s), ``Te`` (N m), ``van, vbn, vcn`` (V), ``n_on, n_com``
+            ``omega_e`` (rad/s), ``Te`` (N m), ``van, vbn, vcn`` (V), ``dead_an, dead_bn,
+            dead_cn`` (V s), ``n_on, n_com``
             (lists of 6 int, copies).
         """
         ia, ib, ic = self.phase_currents()
         return {"ia": ia, "ib": ib, "ic": ic, "id": self.id, "iq": self.iq,
                 "theta_e": self.theta_e, "omega_m": self.omega_m, "omega_e": self.omega_e,
                 "Te": self.Te, "van": self.van, "vbn": self.vbn, "vcn": self.vcn,
+                "dead_an": self.dead_an, "dead_bn": self.dead_bn, "dead_cn": self.dead_cn,
                 "n_on": list(self.n_on), "n_com": list(self.n_com)}

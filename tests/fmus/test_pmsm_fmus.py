@@ -15,11 +15,12 @@ from tests_helpers_fmu import open_fmu  # tests/fmus/conftest.py puts it on sys.
 TS = 12.5e-6
 
 
-def test_pmsm_fmu_equals_core(built):
-    fmu, vr = open_fmu(built["pmsm"], start={"omega_m0": 50.0, "B": 1e-3})
-    core = Pmsm(omega_m0=50.0, B=1e-3)
+@pytest.mark.parametrize("t_dead", [0.0, 2e-6])
+def test_pmsm_fmu_equals_core(built, t_dead):
+    fmu, vr = open_fmu(built["pmsm"], start={"omega_m0": 50.0, "B": 1e-3, "t_dead": t_dead})
+    core = Pmsm(omega_m0=50.0, B=1e-3, t_dead=t_dead)
     rng = random.Random(4)
-    outs = ["ia", "ib", "ic", "id", "iq", "theta_e", "omega_m", "Te", "van"]
+    outs = ["ia", "ib", "ic", "id", "iq", "theta_e", "omega_m", "Te", "van", "dead_an", "dead_cn"]
     for k in range(200):
         gates = [rng.randint(0, 1) for _ in range(3)]
         TL = rng.uniform(-20, 20)

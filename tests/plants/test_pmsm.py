@@ -432,7 +432,7 @@ def test_outputs_dict():
     m.step((1, 1, 0), 3.0, 2e-4)
     out = m.outputs()
     assert set(out) == {"ia", "ib", "ic", "id", "iq", "theta_e", "omega_m", "omega_e", "Te",
-                        "van", "vbn", "vcn", "n_on", "n_com"}
+                        "van", "vbn", "vcn", "dead_an", "dead_bn", "dead_cn", "n_on", "n_com"}
     assert out["ia"] == m.ia and out["iq"] == m.iq and out["Te"] == m.Te
     assert out["omega_e"] == P * out["omega_m"] and out["n_on"] == [1, 1, 0, 0, 0, 0]
     assert out["vcn"] == pytest.approx(-2 / 3 * VDC, rel=1e-15)

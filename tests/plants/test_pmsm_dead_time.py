@@ -1,0 +1,267 @@
+"""Dead time in the VSI + PMSM drive plant (:meth:`plants.pmsm.Pmsm._step_dead`).
+
+Against an independent integration: the machine written in phase quantities (for
+``Ld = Lq``: each phase ``L di/dt = v_xn - Rs i - e_x``, a floating phase taking the other two
+in series), the diode logic as ``solve_ivp`` events, the floating leg's voltage from the
+back-EMF. The plant integrates in the rotor frame with RK4 and solves a floating leg's
+voltage at every stage, so the two share no code. With ``t_dead = 0`` nothing changes.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from plants.pmsm import Pmsm
+from plants.switching import TWO_LEVEL_STATES, phase_voltages
+
+VDC, RS, LS, PSI, P, J = 700.0, 0.1379, 19.43e-3, 0.42675, 3, 0.01
+PHI = (0.0, 2 * math.pi / 3, -2 * math.pi / 3)
+ON, LO, HI, FL = "on", "lo", "hi", "fl"
+
+
+def _emf(y):
+    """Back-EMF of each phase, ``d psi_pm,x / dt`` with ``psi_pm,x = psi cos(theta - phi_x)``."""
+    return [-P * y[3] * PSI * math.sin(y[4] - f) for f in PHI]
+
+
+def _legs(mode, g, y):
+    """Every leg voltage to N: the known ones, and a floating leg's from the back-EMF."""
+    u = [VDC * g[x] if m == ON else 0.0 if m == LO else VDC if m == HI else None
+         for x, m in enumerate(mode)]
+    e = _emf(y)
+    fl = [x for x in range(3) if mode[x] == FL]
+    if len(fl) == 1:          # the others in series: v_nN = (u_y + u_z)/2 + e_x/2
+        x = fl[0]
+        y_, z = [k for k in range(3) if k != x]
+        u[x] = 0.5 * (u[y_] + u[z]) + 1.5 * e[x]
+    elif len(fl) == 2:        # no current: every phase voltage is its back-EMF
+        z = [k for k in range(3) if k not in fl][0]
+        for x in fl:
+            u[x] = u[z] - e[z] + e[x]
+    elif len(fl) == 3:
+        c = 0.5 * (VDC - max(e) - min(e))
+        u = [c + ex for ex in e]
+    return u
+
+
+def _rhs(mode, g, locked, tl):
+    def f(_, y):
+        u = _legs(mode, g, y)
+        e = _emf(y)
+        fl = [x for x in range(3) if mode[x] == FL]
+        di = [0.0, 0.0, 0.0]
+        if not fl:
+            vn = sum(u) / 3
+            di = [(u[x] - vn - RS * y[x] - e[x]) / LS for x in range(3)]
+        elif len(fl) == 1:
+            y_, z = [k for k in range(3) if k != fl[0]]
+            di[y_] = (0.5 * (u[y_] - u[z] - e[y_] + e[z]) - RS * y[y_]) / LS
+            di[z] = -di[y_]
+        te = -P * PSI * sum(y[x] * math.sin(y[4] - PHI[x]) for x in range(3))
+        dw = 0.0 if locked else (te - tl) / J
+        return di + [dw, P * y[3]]
+    return f
+
+
+def _settle(mode, g, y, seen=None):
+    for _ in range(3):
+        fl = [x for x in range(3) if mode[x] == FL]
+        if not fl:
+            return
+        u = _legs(mode, g, y)
+        x = max(fl, key=lambda k: max(-u[k], u[k] - VDC))
+        if 0.0 <= u[x] <= VDC:
+            return
+        mode[x] = LO if u[x] < 0 else HI
+        if seen is not None:
+            seen[f"fl>{mode[x]}"] = seen.get(f"fl>{mode[x]}", 0) + 1
+
+
+def _reference(seq, h, td, w0, locked, tl=0.0, seen=None):
+    """Step ends ``(ia, ib, ic, omega_m)`` by DOP853 (rtol 1e-12) between the known times
+    (step starts, dead-time ends) and the diode events; ``seen`` counts the mode changes
+    (``"lo>fl"``: a lower diode's current reached zero, ``"fl>hi"``: a floating leg's
+    voltage reached the upper rail, ``"2fl"``: two legs floating)."""
+    seen = {} if seen is None else seen
+    y = np.array([0.0, 0.0, 0.0, w0, 0.0])
+    cmd, off_until, mode = (0, 0, 0), [-1.0] * 3, [ON] * 3
+    out = []
+    for k, g in enumerate(seq):
+        t0, t1 = k * h, (k + 1) * h
+        for x in range(3):
+            if g[x] != cmd[x]:
+                off_until[x] = t0 + td
+                mode[x] = LO if y[x] > 0 else HI if y[x] < 0 else FL
+        cmd = g
+        _settle(mode, g, y, seen)
+        t = t0
+        while t < t1 - 1e-18:
+            ends = [v for v in off_until if t + 1e-15 < v < t1]
+            t_next = min(ends) if ends else t1
+            events, owners = [], []
+            for x in range(3):
+                if mode[x] in (LO, HI):     # the diode's current reaching zero
+                    def ev(_, yy, x=x):
+                        return yy[x]
+                    ev.terminal, ev.direction = True, (-1 if mode[x] == LO else 1)
+                    events.append(ev)
+                    owners.append((x, FL))
+                elif mode[x] == FL:          # the floating leg's voltage reaching a rail
+                    for rail, new, d in ((0.0, LO, -1), (VDC, HI, 1)):
+                        def ev(_, yy, x=x, rail=rail, mode=tuple(mode)):
+                            return _legs(mode, g, yy)[x] - rail
+                        ev.terminal, ev.direction = True, d
+                        events.append(ev)
+                        owners.append((x, new))
+            sol = solve_ivp(_rhs(tuple(mode), g, locked, tl), (t, t_next), y, method="DOP853",
+                            rtol=1e-12, atol=1e-12, events=events or None)
+            y = sol.y[:, -1].copy()
+            hits = [(e[0], j) for j, e in enumerate(sol.t_events or []) if len(e)]
+            if hits:
+                t, j = min(hits)
+                x, new = owners[j]
+                seen[f"{mode[x]}>{new}"] = seen.get(f"{mode[x]}>{new}", 0) + 1
+                mode[x] = new
+                if mode.count(FL) >= 2:
+                    seen["2fl"] = seen.get("2fl", 0) + 1
+                if mode.count(FL) >= 2:
+                    y[:3] = 0.0
+                elif new == FL:
+                    y[x] = 0.0
+                _settle(mode, g, y, seen)
+            else:
+                t = t_next
+                for x in range(3):
+                    if mode[x] != ON and off_until[x] <= t + 1e-15:
+                        mode[x] = ON
+                _settle(mode, g, y, seen)   # the floating legs' voltages jump with it
+        out.append((y[0], y[1], y[2], y[3]))
+    return np.array(out)
+
+
+def _run(seq, h, td, w0, locked, tl=0.0, **kw):
+    m = Pmsm(t_dead=td, speed_locked=locked, omega_m0=w0, **kw)
+    got = []
+    for g in seq:
+        m.step(g, tl, h)
+        got.append((m.ia, m.ib, m.ic, m.omega_m))
+    return m, np.array(got)
+
+
+def _random(seed, n=120):
+    rng = np.random.default_rng(seed)
+    seq = [TWO_LEVEL_STATES[k] for k in rng.integers(0, 8, n)]
+    return [s for j, s in enumerate(seq) for _ in range(1 + (j % 4))]   # some held steps
+
+
+def _tracked(td, h, w0, locked, amp, angle, n=400):
+    """Gates of a one-step predictive controller (Euler, ideal switches) holding a small
+    current of peak ``amp`` at ``angle`` from the d axis on the plant with dead time: the
+    currents cross zero often, so the diodes block and the legs float."""
+    m = Pmsm(t_dead=td, speed_locked=locked, omega_m0=w0)
+    seq = []
+    for _ in range(n):
+        th = m.theta_e
+        ref = [amp * math.cos(th + angle - f) for f in PHI]
+        i = m.phase_currents()
+        e = _emf((0, 0, 0, m.omega_m, th))
+
+        def cost(g):
+            return sum((r - (ix + h / LS * (v - RS * ix - ex))) ** 2
+                       for r, ix, v, ex in zip(ref, i, phase_voltages(*g, VDC), e))
+        g = min(TWO_LEVEL_STATES, key=cost)
+        m.step(g, 0.0, h)
+        seq.append(g)
+    return seq
+
+
+def test_zero_dead_time_changes_nothing():
+    seq = _random(7)
+    for locked in (True, False):
+        a, ra = _run(seq, 12.5e-6, 0.0, 100.0, locked)
+        b = Pmsm(speed_locked=locked, omega_m0=100.0)
+        rb = []
+        for g in seq:
+            b.step(g, 0.0, 12.5e-6)
+            rb.append([b.ia, b.ib, b.ic, b.omega_m])
+        assert ra.tolist() == rb and a.n_com == b.n_com and a.dead_an == 0.0
+
+
+_CASES = {   # name: (gate sequence, h, t_dead, omega_m0, speed locked, mode changes it must show)
+    "random, 12.5 us, 1200 rpm": (lambda: _random(145), 12.5e-6, 2e-6, 125.0, True, ()),
+    "random, dead time > step": (lambda: _random(600), 25e-6, 30e-6, 300.0, True, ("hi>fl",)),
+    "random, 100 us, free speed": (lambda: _random(70), 100e-6, 1e-6, 60.0, False, ()),
+    "d-axis current, floating legs reach the upper rail":
+        (lambda: _tracked(8e-6, 25e-6, 250.0, True, 0.5, 0.0), 25e-6, 8e-6, 250.0, True,
+         ("lo>fl", "hi>fl", "fl>hi")),
+    "2 A, longer dead time":
+        (lambda: _tracked(10e-6, 25e-6, 200.0, True, 2.0, 0.5), 25e-6, 10e-6, 200.0, True,
+         ("lo>fl", "hi>fl")),
+    "free speed, both rails":
+        (lambda: _tracked(8e-6, 25e-6, 320.0, False, 0.5, 0.5), 25e-6, 8e-6, 320.0, False,
+         ("fl>lo", "fl>hi")),
+    "all legs off: two float, no current":
+        (lambda: [(1, 0, 0)] * 3 + [(0, 1, 1)] * 12, 25e-6, 50e-6, 50.0, True, ("2fl",)),
+    "all legs off at 3800 rpm: the diodes rectify the back-EMF":
+        (lambda: [(1, 1, 1)] * 40, 25e-6, 1e-3, 400.0, True, ("fl>lo", "fl>hi")),
+}
+
+
+@pytest.mark.parametrize("case", list(_CASES))
+def test_against_solve_ivp_in_phase_quantities_with_the_diode_logic_as_events(case):
+    """Measured: 1e-14 to 1.5e-11 A and below 6e-12 rad/s (the issue asks 1e-6 A)."""
+    make, h, td, w0, locked, must = _CASES[case]
+    seq = make()
+    m, got = _run(seq, h, td, w0, locked)
+    seen = {}
+    ref = _reference(seq, h, td, w0, locked, seen=seen)
+    assert set(must) <= set(seen), seen                          # the case does what it says
+    assert np.max(np.abs(ref[:, :3])) > 0.4                       # the currents really move
+    err_i = np.max(np.abs(got[:, :3] - ref[:, :3]))
+    err_w = np.max(np.abs(got[:, 3] - ref[:, 3]))
+    assert err_i < 1e-9 and err_w < 1e-9, (err_i, err_w)
+    assert np.max(np.abs(got[:, :3].sum(axis=1))) < 1e-9
+
+
+def test_a_leg_floating_on_the_edge_of_its_rail_conducts_at_once():
+    """From rest at theta_e = 0, leg a turned on: it floats at u_a = 1.5 e_a = 0, exactly
+    on the lower rail, and the back-EMF pulls it below at once, so the lower diode
+    conducts from the start. The result is the limit of a start just past the edge
+    (where u_a < 0 already); a leg left floating would carry no current."""
+    runs = []
+    for th0 in (0.0, 1e-12):
+        m = Pmsm(t_dead=10e-6, speed_locked=True, omega_m0=200.0, theta_e0=th0)
+        for _ in range(3):
+            m.step((1, 0, 0), 0.0, 25e-6)
+        runs.append(m.phase_currents())
+    assert runs[1][0] > 0.05
+    assert runs[0] == pytest.approx(runs[1], abs=1e-9)
+
+
+@pytest.mark.parametrize("floating, gates", [((True, False, False), (1, 0, 1)),
+                                             ((False, True, False), (0, 0, 1)),
+                                             ((True, False, True), (0, 1, 0))])
+def test_a_floating_leg_holds_its_current_at_zero_on_a_salient_machine(floating, gates):
+    """``Ld != Lq`` is outside the reference above: here the leg voltage solved at each
+    RK stage must keep the floating phases' currents at zero on the RK4 solution itself,
+    before the projection that removes RK4's own residue (a wrong solve leaves the
+    current drifting at about its error times the sub-step)."""
+    m = Pmsm(Ld=10e-3, Lq=25e-3, t_dead=5e-6, speed_locked=False, omega_m0=250.0)
+    th = 0.7
+    x = floating.index(True)
+    # currents with i_x = 0 (one floating) or none at all (two)
+    t = th - PHI[x]
+    state = ((5.0 * math.sin(t), 5.0 * math.cos(t)) if sum(floating) == 1 else (0.0, 0.0)) \
+        + (250.0, 0.0)
+    assert abs(m._phase_current(x, state, th)) < 1e-12
+    mode = [3 if f else 0 for f in floating]
+    u = m._known(gates, mode)
+    new, _ = m._piece(state, th, 2.5e-6, mode, u, 0.0)
+    moved = max(abs(m._phase_current(k, new, th + new[3])) for k in range(3))
+    assert moved > 0.01 or sum(floating) == 2                 # the others do move
+    for k in range(3):
+        if floating[k]:
+            assert abs(m._phase_current(k, new, th + new[3])) < 1e-9
