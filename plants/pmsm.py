@@ -96,7 +96,7 @@ and the mode changes (a floating current is then set to exactly zero, removing R
 residue). So the located event is as accurate as the RK4 solution it is found on, and the
 ideal case's error estimate holds piecewise. tests/plants/test_pmsm_dead_time.py checks
 against an independent integration, the machine in phase quantities with the diode logic
-as ``solve_ivp`` events (``Ld = Lq``): within 1.5e-11 A over every kind of event; for
+as ``solve_ivp`` events (``Ld = Lq``): within 1.7e-11 A over every kind of event; for
 ``Ld != Lq`` that a floating current stays at zero on the RK4 solution itself. The dead-time
 path is plain Python too, a few times slower than the ideal step, and is taken only in
 steps with a leg in dead time. ``dead_an, dead_bn, dead_cn`` integrate what the dead time
