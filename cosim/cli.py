@@ -336,11 +336,13 @@ def cmd_inspect(args) -> int:
 
 def cmd_compare(args) -> int:
     from cosim import experiment
+    from cosim.interop import criteria
 
     name = Path(args.config).stem
     out = out_folder(args.out or str(Path("runs") / f"compare-{name}"))
+    junit = out_file(args.junit, "--junit") if args.junit else None
     r = experiment.compare(args.config, args.plant, args.map, out, args.set,
-                        plots=not args.no_plots, progress=Progress(name))
+                           plots=not args.no_plots, progress=Progress(name), junit=junit)
     w = max([len(f["figure"]) for f in r["figures"]] + [6])
     print(f"{'figure':{w}s}  {'ours':>12s}  {'theirs':>12s}")
     for f in r["figures"]:
@@ -355,9 +357,15 @@ def cmd_compare(args) -> int:
               f"RMS {d['rms']:.3g}, {d['rows_differing']} rows differ")
     for n in r["notes"]:
         print(f"note: {n}")
+    print("criteria" + ("" if r["criteria_given"] else
+                        " (none in the map: every figure within 5 % of ours)") + ":")
+    wc = max([len(v["criterion"]) for v in r["criteria"]] + [9])
+    for v in r["criteria"]:
+        print(f"  {v['criterion']:{wc}s}  {criteria.describe(v)}")
     print(f"compare: {out / 'compare.md'}  {out / 'compare.json'}"
-          + (f"  {r['plot']}" if r.get("plot") else ""))
-    return 0 if r["status"] == ["ok", "ok"] else 1
+          + (f"  {r['plot']}" if r.get("plot") else "") + (f"  {junit}" if junit else ""))
+    print(f"verdict: {r['verdict'].upper()}" + (f" ({'; '.join(r['why'])})" if r["why"] else ""))
+    return 0 if r["verdict"] == criteria.PASS else 1
 
 
 def cmd_export_osp(args) -> int:
@@ -514,13 +522,16 @@ def parser() -> argparse.ArgumentParser:
                    help="a scenario variable, else instance.variable (a start value)")
     p.set_defaults(func=cmd_export_ssp)
     p = sub.add_parser("compare", help="run a scenario with our plant and with another FMU "
-                       "(through a map file), the controller unchanged; figures and trajectories side by side")
+                       "(through a map file), the controller unchanged; the map's criteria judged "
+                       "(exit 0 pass, 1 fail, 2 bad input), figures and trajectories side by side")
     p.add_argument("config", metavar="SCENARIO", help="scenario name or CONFIG.toml")
     p.add_argument("--plant", required=True, metavar="PATH.fmu", help="the FMU replacing our plant")
     p.add_argument("--map", required=True, metavar="MAP.toml",
                    help="how its variables correspond to ours (see cosim.interop.compare)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--out", help="results folder (default runs/compare-NAME)")
+    p.add_argument("--junit", metavar="FILE.xml",
+                   help="also write the verdicts as a JUnit XML report (a test case per criterion)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_compare)
     return ap

@@ -35,7 +35,7 @@ from cosim.engine import check as engine_check
 from cosim.engine import config
 from cosim.engine.config import Config
 from cosim.engine import supervise
-from cosim.engine.errors import ConfigError, EnvironmentFault, RunEnded, os_error_text
+from cosim.engine.errors import ConfigError, CosimError, EnvironmentFault, RunEnded, os_error_text
 from cosim.engine.fmi import variable_map
 from cosim.engine.recorder import grid_rows, read_csv
 from cosim.engine.roles import resolve
@@ -159,9 +159,11 @@ def export_ssp(cfg: Config, out, fmu_dir: Path | None = None, on_build=None) -> 
 
 
 def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str] | None = None,
-            plots: bool = True, progress=None) -> dict:
+            plots: bool = True, progress=None, junit=None) -> dict:
     """Run ``scenario`` with our plant and with ``plant`` in its place (through ``map_file``);
-    write and return the comparison (:mod:`cosim.interop.compare`)."""
+    write and return the comparison with its verdicts (:mod:`cosim.interop.compare`; also
+    as a JUnit XML report to ``junit``, if given). Their run failing is a verdict (``fail``,
+    the report written); ours failing raises, as :func:`run` does."""
     from cosim.interop import compare as cmp
 
     out = Path(out)
@@ -179,8 +181,21 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
         raise cmp.map_error(e, pm, raw, ours_cfg.raw) from None
     theirs_cfg.scenario = ours_cfg.scenario
     a = run(ours_cfg, out / "ours", progress=progress, plots=plots)
-    b = run(theirs_cfg, out / "theirs", progress=progress, plots=plots)
-    return cmp.report(out, ours_cfg, a, b, pm, plant_path, notes, plots)
+    try:
+        b = run(theirs_cfg, out / "theirs", progress=progress, plots=plots)
+    except (ConfigError, EnvironmentFault):
+        raise
+    except CosimError as e:   # their FMU failed, crashed, hung or gave NaN: run.json says how
+        b = _read_info(out / "theirs", e)
+    return cmp.report(out, ours_cfg, a, b, pm, plant_path, notes, plots, junit)
+
+
+def _read_info(folder: Path, e: Exception) -> dict:
+    """run.json of a run that raised ``e`` (as written when it ended)."""
+    try:
+        return json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return {"status": "failed", "error": {"message": str(e)}}
 
 
 def notices(cfg: Config, mds: dict) -> list[str]:

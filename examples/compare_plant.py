@@ -25,4 +25,5 @@ mapping.write_text('instance = "plant"\n[variables]\n'            # our name = t
 report = cosim.compare("vsi-rl-fcs", plant=str(plant), map_file=str(mapping), out=out / "cmp", stop_time=args.stop)
 for d in report["differences"]:
     print(f"{d['ours']:12s} {d['theirs']:12s} max |diff| {d['max_abs']:.3g}")
+print(f"verdict: {report['verdict']}", *report["why"])   # no [criteria] in the map: figures within 5 %
 print(out / "cmp" / "compare.md")

@@ -111,7 +111,7 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
                      warn_at: float | None = None, fail_at: float | None = None,
                      needs_start: bool = False, crash_at: float | None = None,
                      abort_at: float | None = None, hang_at: float | None = None,
-                     terminate_at: float | None = None) -> Path:
+                     terminate_at: float | None = None, r_factor: float = 1.0) -> Path:
     """Compile the native VSI + RL fixture ``kind`` and zip it into ``out_dir``.
 
     Parameters
@@ -142,6 +142,9 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
         ``dc.V`` starts at 0 (FMI requires a start value on every parameter): the master
         must set it > 0, else exit of initialization mode fails with the log
         "dc.V must be set > 0 before initialisation".
+    r_factor : float
+        A modelling difference: the load acts with ``r_factor`` times the resistance
+        ``load.R`` says (1: the same model as ours). ``cosim compare`` must see it.
 
     Returns
     -------
@@ -163,6 +166,8 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
                                                   ("hang_at", hang_at), ("terminate_at", terminate_at))}
     variable_step = bool(variable_step)
     needs_start = bool(needs_start)
+    if isinstance(r_factor, bool) or not isinstance(r_factor, (int, float)) or not 0 < r_factor < math.inf:
+        raise ValueError(f"r_factor must be a number > 0, got {r_factor!r}")
     inc = fmi_include_dir()
     if inc is None:
         raise NativeBuildError("fmpy's FMI headers (fmpy/c-code/fmi2Functions.h, "
@@ -174,6 +179,8 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
     options = {"variable_step": variable_step, "warn_at": faults["warn_at"],
                "fail_at": faults["fail_at"], "needs_start": needs_start}
     options.update({k: v for k, v in faults.items() if v is not None and k not in options})
+    if r_factor != 1.0:
+        options["r_factor"] = float(r_factor)
     options_text = ", ".join(f"{k}={v!r}" for k, v in options.items())
     digest = hashlib.sha256()
     for part in (kind, options_text, " ".join(CFLAGS), template):
@@ -193,6 +200,8 @@ def build_native_fmu(kind: str, out_dir: Path, *, variable_step: bool = True,
     defines = [f'-DMODEL_GUID="{guid}"', f"-DVARIABLE_STEP={int(variable_step)}",
                f"-DNEEDS_START={int(needs_start)}"]
     defines += [f"-D{k.upper()}={v!r}" for k, v in faults.items() if v is not None]
+    if r_factor != 1.0:
+        defines.append(f"-DR_FACTOR={float(r_factor)!r}")
     xml = template.format(guid=guid,
                           can_handle_variable_step="true" if variable_step else "false",
                           dc_v_start="0" if needs_start else "520",

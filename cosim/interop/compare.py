@@ -16,6 +16,12 @@ instance (``plant`` by default) replaced by the given FMU. A map file says how t
     [start]                           # more start values for their FMU (their names)
     "label" = "bench 3"
 
+    [criteria]                        # what must agree (cosim.interop.criteria)
+    [criteria.figures]
+    thd_h50_pct = { rel = 0.02 }
+    [criteria.signals]
+    "plant.ia" = { max = 0.2, window = [0.1, 0.2] }
+
 Every mapped variable keeps its causality: our inputs map to their inputs, outputs to
 outputs, parameters to parameters (or inputs). Connections to the instance become
 connections to their variable with the transformation ``their = factor * ours + offset``
@@ -31,9 +37,10 @@ figure that needs an unmapped variable is left out of their run and listed (figu
 their run use their raw values: a factor is not undone there).
 
 Written to ``out``: ``ours/`` and ``theirs/`` (two ordinary run folders), ``compare.json``
-(figures side by side, the largest trajectory differences, what was left out),
-``compare.md``, and ``compare.png`` (an overlay of the mapped outputs and of what the
-controller sent).
+(the verdict and one per criterion, figures side by side, the largest trajectory
+differences, what was left out), ``compare.md`` (the verdict first), ``compare.png`` (an
+overlay of the signals with criteria, the mapped outputs and what the controller sent,
+each with a panel of the difference and its bound) and, when asked, a JUnit XML report.
 """
 from __future__ import annotations
 
@@ -49,8 +56,9 @@ import numpy as np
 
 from cosim.engine import archive, config, convert
 from cosim.engine.errors import ConfigError
+from cosim.interop import criteria as crit
 
-_KNOWN_MAP = {"instance", "step", "variables", "start"}
+_KNOWN_MAP = {"instance", "step", "variables", "start", "criteria"}
 _KNOWN_ENTRY = {"name", "factor", "offset", "threshold"}
 _WHOLE_TABLES = {"step", "mode", "response"}   # metric tables that stand or fall together
 
@@ -77,6 +85,7 @@ class PlantMap:
     step: float | None = None
     entries: dict = field(default_factory=dict)     # our name -> Entry
     start: dict = field(default_factory=dict)       # their name -> value
+    criteria: crit.Criteria = field(default_factory=lambda: crit.parse(None, ""))
 
 
 def load_map(path) -> PlantMap:
@@ -126,6 +135,7 @@ def load_map(path) -> PlantMap:
     if not isinstance(start, dict):
         raise ConfigError("expected a table of \"their name\" = value", file, "start")
     m.start = dict(start)
+    m.criteria = crit.parse(raw.get("criteria"), file)
     return m
 
 
@@ -309,14 +319,14 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path,
             for sub in list(v):
                 refs = [r for r in _refs(v[sub]) if "." in r]
                 if any(mapped(r) is None for r in refs):
-                    notes.append(f"figure {key}.{sub} left out of their run (needs an unmapped variable)")
+                    notes.append(_left_out(f"{key}.{sub}", refs, mapped))
                     del v[sub]
                 else:
                     v[sub] = _rename(v[sub], mapped)
         else:
             refs = [r for r in _refs(v) if "." in r]
             if any(mapped(r) is None for r in refs):
-                notes.append(f"figure {key} left out of their run (needs an unmapped variable)")
+                notes.append(_left_out(key, refs, mapped))
                 del metrics[key]
             else:
                 metrics[key] = _rename(v, mapped)
@@ -330,6 +340,39 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path,
     if "panels" in plots:
         plots["panels"] = [p for p in map(kept, plots["panels"]) if p]
     return cfg, notes
+
+
+_LEFT_OUT = re.compile(r"^figure (\S+) left out of their run \(needs (.*): no mapping\)$")
+
+
+def _left_out(key: str, refs: list[str], mapped) -> str:
+    """The note of a figure table left out of their run (read back by :func:`_missing`)."""
+    return (f"figure {key} left out of their run (needs "
+            f"{', '.join(r for r in refs if mapped(r) is None)}: no mapping)")
+
+
+def _missing(notes: list[str], spec: dict, columns: list[str], data) -> dict:
+    """Figure name -> the unmapped variables it needs, for the figure tables left out of
+    their run (``notes`` of :func:`their_config`): a sub-table's figure is its key; what a
+    top-level table gives is what our figures lose without it (computed on our record)."""
+    from cosim.analysis import figures
+
+    out = {}
+    full = None
+    for n in notes:
+        m = _LEFT_OUT.match(n)
+        if not m:
+            continue
+        key, needs = m.group(1), m.group(2)
+        if "." in key:
+            out[key.split(".", 1)[1]] = needs
+            continue
+        if full is None:
+            full = set(figures.compute(spec, columns, data))
+        lost = full - set(figures.compute({k: v for k, v in spec.items() if k != key}, columns, data))
+        for name in lost:
+            out.setdefault(name, needs)
+    return out
 
 
 def _rename(x, mapped):
@@ -383,33 +426,78 @@ def their_plant(pm: PlantMap, ours_cfg, plant: str):
 
 
 def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path, notes: list[str],
-           plots: bool = True) -> dict:
+           plots: bool = True, junit=None) -> dict:
     """The comparison of two finished runs in ``out/ours`` and ``out/theirs`` (``a``, ``b``:
-    their run.json): written to compare.json, compare.md and compare.png, and returned."""
+    their run.json; theirs may have failed): the verdicts of the map's criteria
+    (:mod:`cosim.interop.criteria`), written to compare.json, compare.md, compare.png and
+    the JUnit XML file ``junit`` (if given), and returned."""
     from cosim.engine.recorder import read_csv
 
     if b["status"] != "ok":
         notes.append(f"their run failed: {b.get('error', {}).get('message', '?').splitlines()[0]}")
     ca, da = read_csv(out / "ours" / "results.csv")
-    cb, db = read_csv(out / "theirs" / "results.csv")
+    try:
+        cb, db = read_csv(out / "theirs" / "results.csv")
+    except (OSError, ValueError):   # their run ended before writing a row
+        cb, db = ["time"], np.zeros((0, 1))
     pairs = _column_pairs(ca, cb, pm)
     diffs = _differences(ca, da, cb, db, pairs)
     fig_a, fig_b = a.get("metrics", {}), b.get("metrics", {})
+    criteria = pm.criteria
+    crit.check_names(criteria, pm.file, fig_a, fig_a.get("metric_errors") or {}, ca)
+
+    needs = None
+
+    def why_missing(name):
+        nonlocal needs
+        errs = fig_b.get("metric_errors") or {}
+        if name in errs or "all" in errs:
+            return f"their run could not compute it: {errs.get(name, errs.get('all'))}"
+        if b["status"] not in ("ok", "terminated"):
+            return f"their run ended {b['status']!r}"
+        if needs is None:
+            needs = _missing(notes, ours_cfg.metrics or {}, ca, da)
+        if name in needs:
+            return f"it needs {needs[name]}, which the map leaves out (their FMU may lack it)"
+        return "their run has no such figure"
+
+    verdicts = crit.judge_figures(criteria, fig_a, fig_b, b["status"], why_missing)
+    by_ours = {p[0]: p for p in pairs}
+    signal_diffs = {}
+    for c in criteria.signals:
+        p = by_ours.get(c.signal)
+        if p is None:
+            e = pm.entries.get(c.signal.split(".", 1)[1]) if c.signal.startswith(pm.instance + ".") else None
+            diff = (f"their run records no {pm.instance}.{e.theirs}" if e is not None
+                    else f"the map gives {c.signal} no counterpart in their FMU"
+                    if c.signal.startswith(pm.instance + ".") else f"their run records no {c.signal}")
+        else:
+            yb = db[:, cb.index(p[1])]
+            diff = crit.signal_difference(c, da[:, 0], da[:, ca.index(p[0])], db[:, 0],
+                                          p[2].to_ours(yb) if p[2] else yb)
+        signal_diffs[c] = diff
+        verdicts.append(crit.judge_signal(c, diff))
+    verdict, why = crit.overall(verdicts, b["status"])
     figures = []
     for k in fig_a:
         if k in ("wall_s", "metric_errors") or not isinstance(fig_a[k], (int, float)):
             continue
         vb = fig_b.get(k)
         figures.append({"figure": k, "ours": fig_a[k], "theirs": vb if isinstance(vb, (int, float)) else None})
-    result = {"scenario": ours_cfg.scenario or ours_cfg.file, "plant": str(plant_path),
-              "map": pm.file, "instance": pm.instance, "status": [a["status"], b["status"]],
+    result = {"verdict": verdict, "why": why,
+              "scenario": ours_cfg.scenario or ours_cfg.file, "plant": str(plant_path),
+              "map": pm.file, "instance": pm.instance,
+              "criteria_given": criteria.given, "criteria": verdicts,
+              "status": [a["status"], b["status"]],
               "wall_s": [a.get("wall_s"), b.get("wall_s")], "figures": figures,
               "differences": diffs, "notes": notes + [f"note (their run): {n}" for n in b.get("notices", [])]}
+    if plots and (diffs or criteria.signals):
+        result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
+                                      plant_path.name, a.get("units") or {}, signal_diffs))
     (out / "compare.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     _write_md(out / "compare.md", result)
-    if plots and diffs:
-        result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
-                                      plant_path.name, a.get("units") or {}))
+    if junit is not None:
+        crit.write_junit(junit, result)
     return result
 
 
@@ -452,8 +540,19 @@ def _differences(ca, da, cb, db, pairs) -> list[dict]:
 
 
 def _write_md(path: Path, r: dict) -> None:
+    n = {k: sum(1 for v in r["criteria"] if v["verdict"] == k) for k in (crit.PASS, crit.FAIL, crit.NOT_COMPARED)}
     lines = [f"# {r['scenario']}: our {r['instance']} vs {r['plant']}", "",
-             "| figure | ours | theirs | theirs - ours |", "|---|---|---|---|"]
+             f"**Verdict: {r['verdict'].upper()}** ({n[crit.PASS]} passed, {n[crit.FAIL]} failed, "
+             f"{n[crit.NOT_COMPARED]} not compared; "
+             + ("criteria from the map" if r["criteria_given"] else
+                f"no [criteria] in the map: every figure within {crit.DEFAULT_REL:.0%} of ours")
+             + ")", ""]
+    lines += [f"- {w}" for w in r["why"]] + ([""] if r["why"] else [])
+    lines += ["| criterion | verdict | detail |", "|---|---|---|"]
+    for v in r["criteria"]:
+        lines.append(f"| {v['criterion']} | {v['verdict']} | {crit.describe(v).split(': ', 1)[1]} |")
+    lines += ["", "## Figures", "",
+              "| figure | ours | theirs | theirs - ours |", "|---|---|---|---|"]
     for f in r["figures"]:
         d = f["theirs"] - f["ours"] if f["theirs"] is not None else None
         lines.append(f"| {f['figure']} | {f['ours']:.6g} | "
@@ -472,34 +571,84 @@ def _write_md(path: Path, r: dict) -> None:
 
 
 def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name: str,
-             units: dict | None = None) -> Path:
-    """The mapped outputs of the instance (ours solid, theirs dashed, in our units: ``units``
-    from our run.json) and what the largest differing controller signals did, over the
-    last 20 % of the run."""
+             units: dict | None = None, signal_diffs: dict | None = None) -> Path:
+    """Per signal, ours (solid) and theirs (dashed, in our units: ``units`` from our
+    run.json), and below it ``theirs - ours`` with the criterion's bound drawn (``±max``;
+    the RMS bound in the legend) and the largest difference marked. The signals with
+    criteria come first (over their window), then the mapped outputs of the instance and
+    the controller signals that differ most (over the last 20 % of the run); six at most."""
     from cosim.analysis.plots import _discrete, _integer_axis, _outside_legend, plt, save
 
     units = units or {}
-
+    signal_diffs = signal_diffs or {}
     inst = pm.instance
-    chosen = [p for p in pairs if p[0].startswith(inst + ".")][:4]
-    others = [p for p in pairs if not p[0].startswith(inst + ".")]
+    by_ours = {p[0]: p for p in pairs}
+    rules: dict[str, list] = {}
+    for c in signal_diffs:
+        rules.setdefault(c.signal, []).append(c)
+    chosen = [s for s in rules]
+    plant_pairs = [p[0] for p in pairs if p[0].startswith(inst + ".") and p[0] not in rules]
     order = {d["ours"]: i for i, d in enumerate(diffs)}
-    chosen += sorted(others, key=lambda p: order.get(p[0], 0))[:max(0, 6 - len(chosen))]
+    others = sorted((p[0] for p in pairs if not p[0].startswith(inst + ".") and p[0] not in rules),
+                    key=lambda n: order.get(n, 0))
+    chosen += plant_pairs[:max(0, 4 - len(chosen))]
+    chosen += others[:max(0, 6 - len(chosen))]
+    chosen = chosen[:max(6, len(rules))]
     t = da[:, 0]
     lo = t[-1] - 0.2 * (t[-1] - t[0])
-    wa = t >= lo
-    wb = db[:, 0] >= lo
-    fig, axes = plt.subplots(len(chosen), 1, figsize=(10, 1.9 * len(chosen) + 0.6), sharex=True, squeeze=False)
-    for ax, (a, b, e) in zip(axes[:, 0], chosen):
-        yb = db[wb, cb.index(b)]
-        ax.plot(t[wa] * 1e3, da[wa, ca.index(a)], lw=1.0, label=f"ours: {a}")
-        ax.plot(db[wb, 0] * 1e3, e.to_ours(yb) if e else yb, "--", lw=1.0, label=f"theirs: {b}")
-        unit = units.get(a, "")
-        ax.set_ylabel(f"{a}\n[{unit}]" if unit else a, fontsize=8)
-        if _discrete(da[wa, ca.index(a)]):
-            _integer_axis(ax)
-        _outside_legend(ax)
-        ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(2 * len(chosen), 1, figsize=(10, 2.6 * len(chosen) + 0.6), squeeze=False,
+                             gridspec_kw={"height_ratios": [2, 1] * len(chosen)})
+    for j, name in enumerate(chosen):
+        ax, axd = axes[2 * j, 0], axes[2 * j + 1, 0]
+        cs = rules.get(name, [])
+        window = next((c.window for c in cs if c.window), None) or ((t[0], t[-1]) if cs else (lo, t[-1]))
+        shift = cs[0].shift if cs else 0.0
+        wa = (t >= window[0]) & (t <= window[1])
+        unit = units.get(name, "")
+        label = f"{name}\n[{unit}]" if unit else name
+        if name in by_ours:
+            a, b, e = by_ours[name]
+            ya = da[:, ca.index(a)]
+            yb = db[:, cb.index(b)]
+            yb = e.to_ours(yb) if e else yb
+            tb = db[:, 0]
+            wb = (tb >= window[0] + shift) & (tb <= window[1] + shift)
+            ax.plot(t[wa] * 1e3, ya[wa], lw=1.0, label=f"ours: {a}")
+            ax.plot((tb[wb] - shift) * 1e3, yb[wb], "--", lw=1.0,
+                    label=f"theirs: {b}" + (f" ({shift * 1e6:g} us earlier)" if shift else ""))
+            if _discrete(ya[wa]):
+                _integer_axis(ax)
+            d = signal_diffs.get(cs[0]) if cs else None
+            if d is None and len(tb):
+                sel = wa & (t + shift >= tb[0]) & (t + shift <= tb[-1])
+                d = (t[sel], np.interp(t[sel] + shift, tb, yb) - ya[sel])
+            if isinstance(d, tuple) and len(d[0]):
+                axd.plot(d[0] * 1e3, d[1], lw=0.8, color="0.3", label="theirs - ours")
+                k = int(np.argmax(np.abs(d[1])))
+                axd.plot(d[0][k] * 1e3, d[1][k], "x", color="C3", ms=7,
+                         label=f"largest |difference| {abs(d[1][k]):.3g}")
+        else:
+            ax.text(0.5, 0.5, f"not compared: {signal_diffs.get(cs[0]) if cs else '?'}", transform=ax.transAxes,
+                    ha="center", va="center", fontsize=8)
+        for c in cs:
+            if c.measure == "max":
+                ok = not isinstance(signal_diffs.get(c), tuple) or np.max(np.abs(signal_diffs[c][1])) <= c.bound
+                for sign in (1, -1):
+                    axd.axhline(sign * c.bound, color="C2" if ok else "C3", ls="--", lw=1.0,
+                                label=f"bound \u00b1{c.bound:g} ({'pass' if ok else 'FAIL'})" if sign > 0 else None)
+            else:
+                d = signal_diffs.get(c)
+                rms = float(np.sqrt(np.mean(d[1] ** 2))) if isinstance(d, tuple) and len(d[0]) else math.nan
+                axd.plot([], [], " ", label=f"RMS {rms:.3g}, bound {c.bound:g} "
+                                             f"({'pass' if rms <= c.bound else 'FAIL'})")
+        ax.set_ylabel(label, fontsize=8)
+        axd.set_ylabel("difference", fontsize=8)
+        for x in (ax, axd):
+            x.set_xlim(window[0] * 1e3, window[1] * 1e3)
+            x.grid(alpha=0.3)
+            if x.get_legend_handles_labels()[0]:
+                _outside_legend(x)
     axes[-1, 0].set_xlabel("time (ms)")
-    fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), last 20 % of the run", fontsize=9)
+    fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), and their difference with its bound",
+                 fontsize=9)
     return save(fig, path, dpi=100)

@@ -1,0 +1,323 @@
+"""Acceptance criteria of ``cosim compare``: what must agree between our run and theirs,
+a verdict per criterion and one for the whole comparison.
+
+In the map file (:mod:`cosim.interop.compare`)::
+
+    [criteria]
+    figure_default = { rel = 0.05 }     # every figure not listed below (false: none)
+    [criteria.figures]                  # per figure: rel and/or abs
+    thd_h50_pct = { rel = 0.02 }
+    es_rms_A = { abs = 0.005 }          # A, as the figure
+    [criteria.signals]                  # per recorded signal, our name, in our units
+    "plant.ia" = { max = 0.2, rms = 0.05, window = [0.1, 0.2], shift = 25e-6 }
+
+A figure passes when ``|theirs - ours| <= max(abs, rel * |ours|)`` (an omitted tolerance
+is 0). A signal's ``max`` bounds the largest ``|theirs - ours|`` over the window, ``rms``
+its RMS; theirs is read ``shift`` seconds later than ours (a plant that adds a sample of
+delay: one sample; interpolated linearly between their rows), the window defaults to the
+whole run. Without ``[criteria]``: every figure within 5 % of ours (``rel = 0.05``), no
+trajectory bound. Wall times are never compared by default.
+
+Each criterion ends ``pass``, ``fail`` or ``not compared`` (with the reason: their FMU
+lacks a variable the figure needs, their run could not compute it, their run failed). The
+comparison passes when no criterion failed, their run ended ``ok``, and every criterion
+the map states was compared (one it states but that cannot be checked is a failure of
+the comparison: a gate that cannot look must not say yes). A figure-default criterion
+that cannot be compared is listed and does not decide.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from cosim.engine.errors import ConfigError
+
+DEFAULT_REL = 0.05
+_KNOWN = {"figure_default", "figures", "signals"}
+_FIGURE_KEYS = {"rel", "abs"}
+_SIGNAL_KEYS = {"max", "rms", "window", "shift"}
+
+PASS, FAIL, NOT_COMPARED = "pass", "fail", "not compared"
+
+
+@dataclass
+class FigureCriterion:
+    rel: float = 0.0
+    abs: float = 0.0
+    explicit: bool = True
+
+    def bound(self, ours: float) -> float:
+        return max(self.abs, self.rel * abs(ours))
+
+    def text(self) -> str:
+        parts = ([f"rel {self.rel:g}"] if self.rel else []) + ([f"abs {self.abs:g}"] if self.abs else [])
+        return " or ".join(parts) or "exact"
+
+
+@dataclass(frozen=True)
+class SignalCriterion:
+    signal: str
+    measure: str              # "max" or "rms"
+    bound: float
+    window: tuple | None = None
+    shift: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return f"{self.signal} {self.measure}"
+
+
+@dataclass
+class Criteria:
+    default: FigureCriterion | None
+    figures: dict             # figure name -> FigureCriterion
+    signals: list             # SignalCriterion
+    given: bool               # the map has [criteria]
+
+
+def _nonneg(v, file, key) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < math.inf):
+        raise ConfigError(f"expected a number >= 0, got {v!r}", file, key)
+    return float(v)
+
+
+def _figure(v, file, key, explicit=True) -> FigureCriterion:
+    if not isinstance(v, dict) or not v:
+        raise ConfigError("expected a table with rel and/or abs, e.g. { rel = 0.05 }", file, key)
+    bad = set(v) - _FIGURE_KEYS
+    if bad:
+        raise ConfigError(f"unknown key; expected {', '.join(sorted(_FIGURE_KEYS))}", file,
+                          f"{key}.{sorted(bad)[0]}")
+    return FigureCriterion(rel=_nonneg(v.get("rel", 0.0), file, f"{key}.rel"),
+                           abs=_nonneg(v.get("abs", 0.0), file, f"{key}.abs"), explicit=explicit)
+
+
+def parse(raw, file: str) -> Criteria:
+    """The ``[criteria]`` table of a map file (``raw``: None when absent); a ConfigError
+    naming ``file`` and the key for anything else than the form above."""
+    if raw is None:
+        return Criteria(FigureCriterion(rel=DEFAULT_REL, explicit=False), {}, [], False)
+    if not isinstance(raw, dict):
+        raise ConfigError("expected a table ([criteria])", file, "criteria")
+    bad = set(raw) - _KNOWN
+    if bad:
+        raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN))}", file,
+                          f"criteria.{sorted(bad)[0]}")
+    d = raw.get("figure_default", {"rel": DEFAULT_REL})
+    if d is False:
+        default = None
+    elif isinstance(d, dict):
+        default = _figure(d, file, "criteria.figure_default", explicit=False)
+    else:
+        raise ConfigError(f"expected a table with rel and/or abs, or false, got {d!r}", file,
+                          "criteria.figure_default")
+    figs = raw.get("figures", {})
+    if not isinstance(figs, dict):
+        raise ConfigError("expected a table of figure = { rel = ..., abs = ... }", file, "criteria.figures")
+    figures = {name: _figure(v, file, f"criteria.figures.{name}") for name, v in figs.items()}
+    sigs = raw.get("signals", {})
+    if not isinstance(sigs, dict):
+        raise ConfigError("expected a table of \"instance.variable\" = { max = ..., rms = ... }",
+                          file, "criteria.signals")
+    signals = []
+    for name, v in sigs.items():
+        key = f"criteria.signals.{_quoted(name)}"
+        if not isinstance(name, str) or "." not in name:
+            raise ConfigError(f"expected a recorded signal 'instance.variable' (quoted in TOML), got "
+                              f"{name!r}", file, key)
+        if not isinstance(v, dict):
+            raise ConfigError("expected a table with max and/or rms (window, shift)", file, key)
+        bad = set(v) - _SIGNAL_KEYS
+        if bad:
+            raise ConfigError(f"unknown key; expected {', '.join(sorted(_SIGNAL_KEYS))}", file,
+                              f"{key}.{sorted(bad)[0]}")
+        if "max" not in v and "rms" not in v:
+            raise ConfigError("expected max and/or rms: a bound on the difference", file, key)
+        window = v.get("window")
+        if window is not None:
+            ok = (isinstance(window, list) and len(window) == 2
+                  and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                          for x in window) and 0 <= window[0] < window[1])
+            if not ok:
+                raise ConfigError(f"expected [start, end] in seconds, 0 <= start < end, got {window!r}",
+                                  file, f"{key}.window")
+            window = (float(window[0]), float(window[1]))
+        shift = v.get("shift", 0.0)
+        if isinstance(shift, bool) or not isinstance(shift, (int, float)) or not math.isfinite(shift):
+            raise ConfigError(f"expected a time shift in seconds, got {shift!r}", file, f"{key}.shift")
+        for measure in ("max", "rms"):
+            if measure in v:
+                signals.append(SignalCriterion(name, measure, _nonneg(v[measure], file, f"{key}.{measure}"),
+                                               window, float(shift)))
+    return Criteria(default, figures, signals, True)
+
+
+def _quoted(name) -> str:
+    return f'"{name}"' if isinstance(name, str) and "." in name else str(name)
+
+
+def _near(name: str, names) -> str:
+    from cosim.engine.config import near_names
+
+    near = near_names(name, list(names))
+    return f" (similar: {', '.join(near)})" if near else ""
+
+
+def check_names(crit: Criteria, file: str, our_figures: dict, our_errors: dict, our_columns) -> None:
+    """A ConfigError for a criterion naming a figure or signal our run does not have (a typo
+    in the map, not a difference between the plants)."""
+    for name in crit.figures:
+        if name not in our_figures and name not in our_errors and "all" not in our_errors:
+            raise ConfigError(f"our run has no figure {name!r}{_near(name, our_figures)}", file,
+                              f"criteria.figures.{name}")
+    for c in crit.signals:
+        if c.signal not in our_columns:
+            raise ConfigError(f"our run records no {c.signal!r}{_near(c.signal, our_columns)}", file,
+                              f"criteria.signals.{_quoted(c.signal)}")
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_wall(name: str) -> bool:
+    return "wall" in name
+
+
+def judge_figures(crit: Criteria, fig_a: dict, fig_b: dict, their_status: str, why_missing) -> list[dict]:
+    """One verdict per figure criterion. ``why_missing(name)``: the reason a figure is not in
+    their run."""
+    errs_a = fig_a.get("metric_errors") or {}
+    names = list(crit.figures)
+    if crit.default is not None:
+        names += [k for k, v in fig_a.items() if _number(v) and not _is_wall(k) and k not in crit.figures]
+    out = []
+    for name in names:
+        c = crit.figures.get(name, crit.default)
+        v = {"criterion": f"figure {name}", "kind": "figure", "name": name, "explicit": c.explicit,
+             "tolerance": c.text(), "ours": fig_a.get(name), "theirs": fig_b.get(name)}
+        if not _number(v["ours"]):
+            why = errs_a.get(name, errs_a.get("all", "not a number"))
+            v.update(verdict=NOT_COMPARED, reason=f"our run could not compute it: {why}")
+        elif not _number(v["theirs"]):
+            v.update(verdict=NOT_COMPARED, reason=why_missing(name))
+        elif not (math.isfinite(v["ours"]) and math.isfinite(v["theirs"])):
+            v.update(verdict=FAIL, bound=c.bound(v["ours"]) if math.isfinite(v["ours"]) else None,
+                     difference=None, reason="not finite")
+        else:
+            d = v["theirs"] - v["ours"]
+            b = c.bound(v["ours"])
+            v.update(difference=d, bound=b, verdict=PASS if abs(d) <= b else FAIL)
+        out.append(v)
+    return out
+
+
+def signal_difference(c: SignalCriterion, ta, ya, tb, yb):
+    """``(t, d)`` over the criterion's window: our times ``ta`` in it whose shifted time
+    lies within their run, and ``d = theirs(t + shift) - ours(t)`` (theirs already in our
+    units, interpolated linearly); or a str saying why there is nothing to compare."""
+    lo, hi = c.window if c.window is not None else (ta[0], ta[-1])
+    if len(tb) == 0:
+        return "their run recorded no rows"
+    tol = 1e-9 * max(abs(hi), 1e-9)
+    sel = (ta >= lo - tol) & (ta <= hi + tol) & (ta + c.shift >= tb[0] - tol) & (ta + c.shift <= tb[-1] + tol)
+    if not sel.any():
+        return (f"no row of ours in the window [{lo:g}, {hi:g}] s with their run covering it"
+                + (f" {c.shift:g} s later" if c.shift else "") + f" (theirs: {tb[0]:g} to {tb[-1]:g} s)")
+    t = ta[sel]
+    same = c.shift == 0.0 and len(ta) == len(tb) and np.array_equal(ta, tb)
+    theirs = yb[sel] if same else np.interp(t + c.shift, tb, yb)
+    return t, theirs - ya[sel]
+
+
+def judge_signal(c: SignalCriterion, diff) -> dict:
+    """The verdict of signal criterion ``c`` on ``diff``: ``(t, d)`` from
+    :func:`signal_difference`, or the reason it cannot be compared."""
+    v = {"criterion": f"signal {c.name}", "kind": "signal", "name": c.signal, "measure": c.measure,
+         "explicit": True, "bound": c.bound, "window": list(c.window) if c.window else None,
+         "shift_s": c.shift}
+    if isinstance(diff, str):
+        v.update(verdict=NOT_COMPARED, reason=diff)
+        return v
+    t, d = diff
+    a = np.abs(d)
+    if c.measure == "max":
+        k = int(np.argmax(a))
+        value, v["at_s"] = float(a[k]), float(t[k])
+    else:
+        value = float(np.sqrt(np.mean(d ** 2)))
+    v.update(value=value, rows=int(len(t)), verdict=PASS if value <= c.bound else FAIL)
+    if not math.isfinite(value):
+        v.update(verdict=FAIL, reason="not finite")
+    return v
+
+
+def overall(verdicts: list[dict], their_status: str) -> tuple[str, list[str]]:
+    """The comparison's verdict and why."""
+    why = []
+    if their_status != "ok":
+        why.append(f"their run ended {their_status!r}")
+    failed = [v["criterion"] for v in verdicts if v["verdict"] == FAIL]
+    if failed:
+        why.append(f"{len(failed)} of {len(verdicts)} criteria failed: {', '.join(failed)}")
+    unchecked = [v["criterion"] for v in verdicts if v["verdict"] == NOT_COMPARED and v["explicit"]]
+    if unchecked:
+        why.append(f"{len(unchecked)} stated criteria could not be compared: {', '.join(unchecked)}")
+    if not verdicts:
+        why.append("no criterion to compare")
+    return (FAIL if why else PASS), why
+
+
+def write_junit(path, result: dict) -> None:
+    """``result`` (compare.json's dict) as a JUnit XML report: one test case per criterion
+    (a failure for ``fail`` and for a stated criterion not compared, skipped for a default
+    one), and one for their run's status."""
+    verdicts = result["criteria"]
+    cases = []
+    status = result["status"][1]
+    run_case = ET.Element("testcase", classname="compare.run", name="their run ends ok", time="0")
+    if status != "ok":
+        ET.SubElement(run_case, "failure", message=f"their run ended {status!r}")
+    cases.append(run_case)
+    for v in verdicts:
+        e = ET.Element("testcase", classname=f"compare.{v['kind']}", name=v["criterion"], time="0")
+        text = describe(v)
+        if v["verdict"] == FAIL:
+            ET.SubElement(e, "failure", message=text)
+        elif v["verdict"] == NOT_COMPARED:
+            ET.SubElement(e, "failure" if v["explicit"] else "skipped", message=text)
+        else:
+            ET.SubElement(e, "system-out").text = text
+        cases.append(e)
+    failures = sum(1 for c in cases if c.find("failure") is not None)
+    skipped = sum(1 for c in cases if c.find("skipped") is not None)
+    suite = ET.Element("testsuite", name=f"cosim compare {result['scenario']}", tests=str(len(cases)),
+                       failures=str(failures), errors="0", skipped=str(skipped),
+                       time=f"{sum(w or 0.0 for w in result['wall_s']):.3f}")
+    props = ET.SubElement(suite, "properties")
+    for k in ("plant", "map", "instance", "verdict"):
+        ET.SubElement(props, "property", name=k, value=str(result[k]))
+    suite.extend(cases)
+    root = ET.Element("testsuites", name="cosim compare", tests=str(len(cases)),   # Jenkins' junit-10.xsd
+                      failures=str(failures), errors="0", time=suite.get("time"))
+    root.append(suite)
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def describe(v: dict) -> str:
+    """One line for a verdict."""
+    if v["verdict"] == NOT_COMPARED:
+        return f"not compared: {v['reason']}"
+    if v["kind"] == "figure":
+        if v.get("difference") is None:
+            return f"{v['verdict']}: ours {v['ours']!r}, theirs {v['theirs']!r} ({v.get('reason')})"
+        return (f"{v['verdict']}: ours {v['ours']:.6g}, theirs {v['theirs']:.6g}, difference "
+                f"{v['difference']:.3g}, allowed {v['bound']:.3g} ({v['tolerance']})")
+    where = f" at {v['at_s']:.6g} s" if "at_s" in v else ""
+    win = f" over [{v['window'][0]:g}, {v['window'][1]:g}] s" if v["window"] else " over the run"
+    shift = f", theirs {v['shift_s']:g} s later" if v["shift_s"] else ""
+    return f"{v['verdict']}: {v['measure']} |difference| {v['value']:.3g}{where}, allowed {v['bound']:.3g}{win}{shift}"
