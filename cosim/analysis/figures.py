@@ -73,6 +73,7 @@ import math
 import numpy as np
 
 from cosim.analysis import metrics as m
+from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
 SIGNALS = ("current", "reference", "voltage")
@@ -87,10 +88,7 @@ _STEP_KEYS = {"signal", "at", "initial", "final", "band"}
 
 def references(spec: dict, file: str) -> list[tuple[str, str, str]]:
     """(key, instance, variable) of every signal the metrics need, for config validation."""
-    bad = set(spec) - KNOWN
-    if bad:
-        raise ConfigError(f"unknown key; expected {', '.join(sorted(KNOWN))}", file,
-                          f"metrics.{sorted(bad)[0]}")
+    known_keys(spec, KNOWN, file, "metrics")
     _check_top_level(spec, file)
     out = []
     for key in SIGNALS:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
 PLOT_KEYS = {"gates", "window", "panels", "span", "spectra"}
@@ -29,9 +30,7 @@ def check_plots(plots, file: str) -> None:
     :func:`cosim.experiment.check`)."""
     if not isinstance(plots, dict):
         raise ConfigError(f"expected a [plots] table, got {plots!r:.60}", file, "plots")
-    bad = sorted(set(plots) - PLOT_KEYS)
-    if bad:
-        raise ConfigError(f"unknown key; expected {', '.join(sorted(PLOT_KEYS))}", file, f"plots.{bad[0]}")
+    known_keys(plots, PLOT_KEYS, file, "plots")
     for key in ("gates", "spectra"):
         _names(plots.get(key, []), file, f"plots.{key}")
     panels = plots.get("panels", [])

@@ -443,10 +443,7 @@ def key_prefix(key: str | None, keys) -> str | None:
 
 def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origins: dict) -> Config:
     raw = copy.deepcopy(raw)
-    unknown = set(raw) - _KNOWN_TOP
-    if unknown:
-        raise ConfigError(f"unknown key; expected one of {', '.join(sorted(_KNOWN_TOP))}", file,
-                          sorted(unknown)[0])
+    known_keys(raw, _KNOWN_TOP, file)
     for k, (typ, what) in _TOP_TYPES.items():
         if k in raw and not isinstance(raw[k], typ):
             raise ConfigError(f"expected {what}, got {raw[k]!r:.60}", file, k)
@@ -512,9 +509,7 @@ def _from_dict(raw: dict, file: str, sets: list[str], base: Path, builtin, origi
     edges = rec.get("edges", False)
     if not isinstance(edges, bool):
         raise ConfigError(f"expected true or false, got {edges!r}", file, "record.edges")
-    bad = set(rec) - {"step", "variables", "edges"}
-    if bad:
-        raise ConfigError("unknown key; expected step, variables, edges", file, f"record.{sorted(bad)[0]}")
+    known_keys(rec, ("step", "variables", "edges"), file, "record")
     timeout = body.get("timeout")
     if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
                                 or not math.isfinite(timeout) or timeout <= 0):
@@ -608,16 +603,22 @@ def _apply_sets(sets: list[str], variables: dict, fmus_raw: list, file: str, ori
                               file, f"--set {s}")
 
 
+def known_keys(table: dict, known, file: str, prefix: str = "") -> None:
+    """A ConfigError naming the first key of ``table`` not in ``known`` (as
+    ``prefix.key``), with the keys that are."""
+    bad = sorted(set(table) - set(known))
+    if bad:
+        raise ConfigError(f"unknown key; expected {', '.join(sorted(known))}", file,
+                          f"{prefix}.{bad[0]}" if prefix else bad[0])
+
+
 def _fmu_specs(fmus_raw: list, tick: float, file: str) -> list[FmuSpec]:
     fmus: list[FmuSpec] = []
     for i, f in enumerate(fmus_raw):
         key = f"fmus[{i}]"
         if not isinstance(f, dict):
             raise ConfigError("expected a table", file, key)
-        bad = set(f) - _KNOWN_FMU
-        if bad:
-            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_FMU))}", file,
-                              f"{key}.{sorted(bad)[0]}")
+        known_keys(f, _KNOWN_FMU, file, key)
         name = f.get("name")
         if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name) or len(name) > MAX_NAME:
             raise ConfigError(f"expected an instance name of ASCII letters, digits and _ (not first; "
@@ -665,10 +666,7 @@ def _connections(table: list, ref, file: str) -> list[Connection]:
         key = f"connections[{i}]"
         if not isinstance(c, dict) or "from" not in c or "to" not in c:
             raise ConfigError("expected a table with 'from' and 'to'", file, key)
-        bad = set(c) - _KNOWN_CONNECTION
-        if bad:
-            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_CONNECTION))}", file,
-                              f"{key}.{sorted(bad)[0]}")
+        known_keys(c, _KNOWN_CONNECTION, file, key)
         nums = transformation(c, file, key)
         connections.append(Connection(ref(c["from"], f"{key}.from"), ref(c["to"], f"{key}.to"), key,
                                       **nums))
@@ -686,9 +684,7 @@ def _events(table: list, ref, tick: float, stop: int, file: str) -> list[Event]:
         key = f"events[{i}]"
         if not isinstance(e, dict) or not {"at", "set", "value"} <= set(e):
             raise ConfigError("expected a table with 'at', 'set' and 'value'", file, key)
-        bad = set(e) - {"at", "set", "value"}
-        if bad:
-            raise ConfigError("unknown key; expected at, set, value", file, f"{key}.{sorted(bad)[0]}")
+        known_keys(e, ("at", "set", "value"), file, key)
         if isinstance(e["value"], float) and not math.isfinite(e["value"]):
             raise ConfigError(f"expected a finite value, got {e['value']!r}", file, f"{key}.value")
         at = to_ticks(e["at"], tick, file, f"{key}.at", positive=False)

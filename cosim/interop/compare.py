@@ -102,9 +102,7 @@ def load_map(path) -> PlantMap:
                           "expected a map file (TOML)", file, "--map") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"TOML syntax error: {e}", file) from None
-    bad = set(raw) - _KNOWN_MAP
-    if bad:
-        raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_MAP))}", file, sorted(bad)[0])
+    config.known_keys(raw, _KNOWN_MAP, file)
     m = PlantMap(file=file, instance=raw.get("instance", "plant"))
     if not isinstance(m.instance, str):
         raise ConfigError(f"expected an instance name, got {m.instance!r}", file, "instance")
@@ -122,10 +120,7 @@ def load_map(path) -> PlantMap:
         if not isinstance(v, dict) or not isinstance(v.get("name"), str):
             raise ConfigError("expected \"their name\" or a table with name (factor, offset, threshold)",
                               file, key)
-        bad = set(v) - _KNOWN_ENTRY
-        if bad:
-            raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN_ENTRY))}", file,
-                              f"{key}.{sorted(bad)[0]}")
+        config.known_keys(v, _KNOWN_ENTRY, file, key)
         nums = config.transformation(v, file, key)
         if nums.get("factor", 1.0) == 0.0:
             raise ConfigError("factor 0 maps every value to the offset; expected a non-zero factor",

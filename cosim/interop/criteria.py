@@ -33,6 +33,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
 DEFAULT_REL = 0.05
@@ -87,10 +88,7 @@ def _nonneg(v, file, key) -> float:
 def _figure(v, file, key, explicit=True) -> FigureCriterion:
     if not isinstance(v, dict) or not v:
         raise ConfigError("expected a table with rel and/or abs, e.g. { rel = 0.05 }", file, key)
-    bad = set(v) - _FIGURE_KEYS
-    if bad:
-        raise ConfigError(f"unknown key; expected {', '.join(sorted(_FIGURE_KEYS))}", file,
-                          f"{key}.{sorted(bad)[0]}")
+    known_keys(v, _FIGURE_KEYS, file, key)
     return FigureCriterion(rel=_nonneg(v.get("rel", 0.0), file, f"{key}.rel"),
                            abs=_nonneg(v.get("abs", 0.0), file, f"{key}.abs"), explicit=explicit)
 
@@ -102,10 +100,7 @@ def parse(raw, file: str) -> Criteria:
         return Criteria(FigureCriterion(rel=DEFAULT_REL, explicit=False), {}, [], False)
     if not isinstance(raw, dict):
         raise ConfigError("expected a table ([criteria])", file, "criteria")
-    bad = set(raw) - _KNOWN
-    if bad:
-        raise ConfigError(f"unknown key; expected {', '.join(sorted(_KNOWN))}", file,
-                          f"criteria.{sorted(bad)[0]}")
+    known_keys(raw, _KNOWN, file, "criteria")
     d = raw.get("figure_default", {"rel": DEFAULT_REL})
     if d is False:
         default = None
@@ -130,10 +125,7 @@ def parse(raw, file: str) -> Criteria:
                               f"{name!r}", file, key)
         if not isinstance(v, dict):
             raise ConfigError("expected a table with max and/or rms (window, shift)", file, key)
-        bad = set(v) - _SIGNAL_KEYS
-        if bad:
-            raise ConfigError(f"unknown key; expected {', '.join(sorted(_SIGNAL_KEYS))}", file,
-                              f"{key}.{sorted(bad)[0]}")
+        known_keys(v, _SIGNAL_KEYS, file, key)
         if "max" not in v and "rms" not in v:
             raise ConfigError("expected max and/or rms: a bound on the difference", file, key)
         window = v.get("window")
