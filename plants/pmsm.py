@@ -98,8 +98,10 @@ ideal case's error estimate holds piecewise. tests/plants/test_pmsm_dead_time.py
 against an independent integration, the machine in phase quantities with the diode logic
 as ``solve_ivp`` events (``Ld = Lq``): within 1.7e-11 A over every kind of event; for
 ``Ld != Lq`` that a floating current stays at zero on the RK4 solution itself. The dead-time
-path is plain Python too, a few times slower than the ideal step, and is taken only in
-steps with a leg in dead time. ``dead_an, dead_bn, dead_cn`` integrate what the dead time
+path is plain Python too, and slower: it is taken from a step's first edge until its
+dead times end, and the rest of the step goes the ideal way (``python
+bench/bench_dead_time.py``: over random gates changing every fourth 12.5 us step, 2 us of
+dead time cost 3.4x to 3.8x the ideal step's time on average). ``dead_an, dead_bn, dead_cn`` integrate what the dead time
 took from the ideal-switch phase voltages of the commanded gates (V s), as in
 :mod:`plants.vsi_rl`; the gates stay the commanded states, and the switch counters count
 the commanded edges.
@@ -387,9 +389,11 @@ class Pmsm(CountedSwitches):
         if self.t_dead > 0.0 and (gates != prev or self._dead != _NO_DEAD):
             self._step_dead(gates, prev, tlj, h)
             return
+        self._ideal(gates, tlj, h, self._n, self._hs)
+
+    def _ideal(self, gates, tlj, h, n, hs):
+        """``h`` seconds with every leg as commanded: ``n`` RK4 substeps of ``hs``."""
         van, vbn, vcn, uad, ubd, uaq, ubq = self._vtab[gates]
-        n = self._n
-        hs = self._hs
         h2 = 0.5 * hs
         rd = self._rd
         rq = self._rq
@@ -636,6 +640,9 @@ class Pmsm(CountedSwitches):
         area = [0.0, 0.0, 0.0]
         t, k, events = 0.0, 1, 0
         while t < h:
+            if dead == [0.0, 0.0, 0.0]:   # every leg as commanded again: the ideal path
+                self._rest_ideal(gates, tlj, h, t, state, th0, area)
+                return
             t_grid = h if k >= n else k * hs
             dt = t_grid - t
             for x in range(3):
@@ -704,6 +711,26 @@ class Pmsm(CountedSwitches):
         self.dead_cn += ideal[2] * h - area[2]
         self._dead, self._mode = tuple(dead), tuple(mode)
         self._fresh = False
+
+    def _rest_ideal(self, gates, tlj, h, t, state, th0, area):
+        """The step's last ``h - t`` with every leg as commanded (the dead times over), on
+        the ideal path (sub-steps of at most ``h_int`` over that rest); the outputs over the
+        whole step from ``area``, the integral of the phase voltages until ``t``."""
+        i_d, i_q, w, dth = state
+        self.id, self.iq = i_d, i_q
+        if not self.speed_locked:
+            self.omega_m = w
+        th = (th0 + dth) % _TWO_PI
+        self.theta_e = 0.0 if th >= _TWO_PI else th
+        rest = h - t
+        n = max(1, math.ceil(rest / self.h_int * (1.0 - 1e-12)))
+        self._ideal(gates, tlj, rest, n, rest / n)
+        ideal = self._vtab[gates][:3]
+        self.van, self.vbn, self.vcn = ((a + v * rest) / h for a, v in zip(area, ideal))
+        self.dead_an += ideal[0] * t - area[0]
+        self.dead_bn += ideal[1] * t - area[1]
+        self.dead_cn += ideal[2] * t - area[2]
+        self._dead, self._mode = _NO_DEAD, _ALL_ON
 
     def _project(self, state, th, mode):
         """Floating currents back to exactly zero (RK4 keeps them there to its own order)."""

@@ -212,7 +212,7 @@ _CASES = {   # name: (gate sequence, h, t_dead, omega_m0, speed locked, mode cha
 
 @pytest.mark.parametrize("case", list(_CASES))
 def test_against_solve_ivp_in_phase_quantities_with_the_diode_logic_as_events(case):
-    """Measured: 3.6e-15 to 1.7e-11 A and at most 5.1e-12 rad/s (the issue asks 1e-6 A)."""
+    """Measured: 3.6e-15 to 1.7e-11 A and at most 5.2e-12 rad/s (the issue asks 1e-6 A)."""
     make, h, td, w0, locked, must = _CASES[case]
     seq = make()
     m, got = _run(seq, h, td, w0, locked)
