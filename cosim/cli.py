@@ -340,7 +340,7 @@ def cmd_compare(args) -> int:
 
     name = Path(args.config).stem
     out = out_folder(args.out or str(Path("runs") / f"compare-{name}"))
-    junit = out_file(args.junit, "--junit") if args.junit else None
+    junit = out_file(args.junit, "--junit") if args.junit is not None else None
     r = experiment.compare(args.config, args.plant, args.map, out, args.set,
                            plots=not args.no_plots, progress=Progress(name), junit=junit)
     w = max([len(f["figure"]) for f in r["figures"]] + [6])

@@ -167,11 +167,23 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
     from cosim.interop import compare as cmp
 
     out = Path(out)
+    written = [out / name for name in cmp.REPORT_FILES]
+    if junit is not None:
+        junit = Path(junit)
+        if junit.is_dir():
+            raise ConfigError(f"{junit} is a folder; expected the JUnit XML file to write", key="--junit")
+        if junit.resolve() in {p.resolve() for p in written + [Path(map_file)]}:
+            raise ConfigError(f"{junit} is one of the comparison's own files; expected another name",
+                              key="--junit")
+    for stale in written + ([junit] if junit is not None else []):   # never an old verdict as new
+        if stale.is_file():
+            stale.unlink()
     pm = cmp.load_map(map_file)
     ours_cfg = load(scenario, sets)
     plant_path, theirs_md = cmp.their_plant(pm, ours_cfg, plant)
     mds = prepare(ours_cfg)
     cmp.check_entries(pm, mds[pm.instance], theirs_md, str(plant_path))
+    cmp.check_signals(pm, ours_cfg, mds)
     raw, notes = cmp.their_config(ours_cfg.raw, pm, plant_path, Path(ours_cfg.file).parent,
                                   mds[pm.instance])
     try:  # their config checked against their FMU before either run writes anything

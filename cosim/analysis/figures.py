@@ -78,6 +78,10 @@ from cosim.engine.errors import ConfigError
 
 SIGNALS = ("current", "reference", "voltage")
 COUNTERS = ("turn_on_counters", "commutation_counters")
+#: What a run's ``metrics`` holds beside the figures (``cosim.experiment`` adds them): the
+#: run's facts, not figures of what it computed.
+RUN_FACTS = frozenset({"sim_s", "wall_s", "record_step_s"})
+
 KNOWN = {"f1", "periods", "max_harmonic", "reference_sine", "step", "mode", "means",
          "switching_base_hz", "fundamentals", "harmonics", "rate_fundamentals", "thd_of", "response",
          "rms", "peak",

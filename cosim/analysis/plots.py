@@ -30,7 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cosim.analysis import metrics as m  # noqa: E402
+from cosim.analysis import figures, metrics as m  # noqa: E402
 from cosim.analysis.spec import DEFAULT_WINDOW_S, event_span, phases  # noqa: E402
 
 
@@ -433,7 +433,6 @@ def redraw(run_dir: Path, skipped: list[str] | None = None) -> list[Path]:
     nothing is written."""
     import json
 
-    from cosim.analysis import figures
     from cosim.analysis.spec import check_plots
     from cosim.engine.errors import ConfigError
     from cosim.engine.recorder import grid_rows
@@ -537,7 +536,7 @@ def _is_float(v: str) -> bool:
 
 
 # -- a sweep -------------------------------------------------------------------------------
-_NOT_FIGURES = {"point", "status", "error", "wall_s", "sim_s", "record_step_s"}
+_NOT_FIGURES = {"point", "status", "error"} | figures.RUN_FACTS
 
 
 def _number(v):

@@ -405,6 +405,33 @@ def map_error(e: ConfigError, pm: PlantMap, raw: dict, ours_raw: dict) -> Config
     return ConfigError(e.message, pm.file, key)
 
 
+#: What :func:`report` writes into the comparison's folder.
+REPORT_FILES = ("compare.json", "compare.md", "compare.png")
+
+
+def check_signals(pm: PlantMap, ours_cfg, mds: dict) -> None:
+    """A ConfigError, before anything runs, for a signal criterion naming a variable our
+    scenario has not or does not record (the figures' names are known after our run)."""
+    from cosim.engine.fmi import variable_map
+
+    recorded = None if ours_cfg.record is None else {".".join(r) for r in ours_cfg.record}
+    for c in pm.criteria.signals:
+        inst, _, var = c.signal.partition(".")
+        key = f'criteria.signals."{c.signal}"'
+        if inst not in mds:
+            raise ConfigError(f"the scenario has no instance {inst!r}; instances: {', '.join(mds)}",
+                              pm.file, key)
+        names = variable_map(mds[inst])
+        if var not in names:
+            near = config.near_names(var, names)
+            raise ConfigError(f"our {inst!r} has no variable {var!r}"
+                              + (f" (similar: {', '.join(near)})" if near else
+                                 f"; its variables: {', '.join(list(names)[:12])}"
+                                 + ("..." if len(names) > 12 else "")), pm.file, key)
+        if recorded is not None and c.signal not in recorded:
+            raise ConfigError(f"{c.signal} is not recorded by the scenario ([record] variables)", pm.file, key)
+
+
 def their_plant(pm: PlantMap, ours_cfg, plant: str):
     """(path, model description) of the FMU that replaces ``pm.instance`` in ``ours_cfg``, checked against the map; a ConfigError naming the map or ``--plant`` if not."""
     if pm.instance not in [f.name for f in ours_cfg.fmus]:
@@ -428,12 +455,14 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
     the JUnit XML file ``junit`` (if given), and returned."""
     from cosim.engine.recorder import read_csv
 
-    if b["status"] != "ok":
-        notes.append(f"their run failed: {b.get('error', {}).get('message', '?').splitlines()[0]}")
+    if b["status"] == "terminated":
+        notes.append(f"their run ended early: {(b.get('terminated') or {}).get('message', '?').splitlines()[0]}")
+    elif b["status"] != "ok":
+        notes.append(f"their run {b['status']}: {(b.get('error') or {}).get('message', '?').splitlines()[0]}")
     ca, da = read_csv(out / "ours" / "results.csv")
     try:
         cb, db = read_csv(out / "theirs" / "results.csv")
-    except (OSError, ValueError):   # their run ended before writing a row
+    except (OSError, ValueError):   # their run ended before writing its header
         cb, db = ["time"], np.zeros((0, 1))
     pairs = _column_pairs(ca, cb, pm)
     diffs = _differences(ca, da, cb, db, pairs)
@@ -456,7 +485,7 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
             return f"it needs {needs[name]}, which the map leaves out (their FMU may lack it)"
         return "their run has no such figure"
 
-    verdicts = crit.judge_figures(criteria, fig_a, fig_b, b["status"], why_missing)
+    verdicts = crit.judge_figures(criteria, fig_a, fig_b, why_missing)
     by_ours = {p[0]: p for p in pairs}
     signal_diffs = {}
     for c in criteria.signals:
@@ -472,7 +501,7 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
                                           p[2].to_ours(yb) if p[2] else yb)
         signal_diffs[c] = diff
         verdicts.append(crit.judge_signal(c, diff))
-    verdict, why = crit.overall(verdicts, b["status"])
+    verdict, why = crit.overall(verdicts, b["status"], a["status"])
     figures = []
     for k in fig_a:
         if k in ("wall_s", "metric_errors") or not isinstance(fig_a[k], (int, float)):
@@ -486,9 +515,12 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
               "status": [a["status"], b["status"]],
               "wall_s": [a.get("wall_s"), b.get("wall_s")], "figures": figures,
               "differences": diffs, "notes": notes + [f"note (their run): {n}" for n in b.get("notices", [])]}
-    if plots and (diffs or criteria.signals):
-        result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
-                                      plant_path.name, a.get("units") or {}, signal_diffs))
+    if plots and len(db) and (diffs or criteria.signals):
+        try:   # a plot must never lose the verdict
+            result["plot"] = str(_overlay(out / "compare.png", ca, da, cb, db, pairs, diffs, pm,
+                                          plant_path.name, a.get("units") or {}, signal_diffs))
+        except Exception as e:  # noqa: BLE001 - whatever matplotlib raises, the report stands
+            result["notes"].append(f"compare.png not drawn: {type(e).__name__}: {e}")
     (out / "compare.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     _write_md(out / "compare.md", result)
     if junit is not None:
@@ -514,6 +546,8 @@ def _differences(ca, da, cb, db, pairs) -> list[dict]:
     """Per pair: largest |ours - theirs| (theirs in our units), when, and the RMS; the
     largest first."""
     ta, tb = da[:, 0], db[:, 0]
+    if len(ta) == 0 or len(tb) == 0:   # a run that ended before its first row
+        return []
     same_grid = len(ta) == len(tb) and np.array_equal(ta, tb)
     rows = []
     for a, b, e in pairs:
@@ -597,6 +631,9 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
         ax, axd = axes[2 * j, 0], axes[2 * j + 1, 0]
         cs = rules.get(name, [])
         window = next((c.window for c in cs if c.window), None) or ((t[0], t[-1]) if cs else (lo, t[-1]))
+        window = (max(window[0], t[0]), min(window[1], t[-1]))   # drawn where our run is
+        if not window[0] < window[1]:
+            window = (t[0], t[-1])
         shift = cs[0].shift if cs else 0.0
         wa = (t >= window[0]) & (t <= window[1])
         unit = units.get(name, "")
@@ -610,7 +647,8 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
             wb = (tb >= window[0] + shift) & (tb <= window[1] + shift)
             ax.plot(t[wa] * 1e3, ya[wa], lw=1.0, label=f"ours: {a}")
             ax.plot((tb[wb] - shift) * 1e3, yb[wb], "--", lw=1.0,
-                    label=f"theirs: {b}" + (f" ({shift * 1e6:g} us earlier)" if shift else ""))
+                    label=f"theirs: {b}" + (f" (drawn {abs(shift) * 1e6:g} us "
+                                            f"{'earlier' if shift > 0 else 'later'})" if shift else ""))
             if _discrete(ya[wa]):
                 _integer_axis(ax)
             d = signal_diffs.get(cs[0]) if cs else None
@@ -626,16 +664,19 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
             ax.text(0.5, 0.5, f"not compared: {signal_diffs.get(cs[0]) if cs else '?'}", transform=ax.transAxes,
                     ha="center", va="center", fontsize=8)
         for c in cs:
-            if c.measure == "max":
-                ok = not isinstance(signal_diffs.get(c), tuple) or np.max(np.abs(signal_diffs[c][1])) <= c.bound
-                for sign in (1, -1):
-                    axd.axhline(sign * c.bound, color="C2" if ok else "C3", ls="--", lw=1.0,
-                                label=f"bound \u00b1{c.bound:g} ({'pass' if ok else 'FAIL'})" if sign > 0 else None)
+            d = signal_diffs.get(c)
+            if not isinstance(d, tuple):
+                state, value = "not compared", None
             else:
-                d = signal_diffs.get(c)
-                rms = float(np.sqrt(np.mean(d[1] ** 2))) if isinstance(d, tuple) and len(d[0]) else math.nan
-                axd.plot([], [], " ", label=f"RMS {rms:.3g}, bound {c.bound:g} "
-                                             f"({'pass' if rms <= c.bound else 'FAIL'})")
+                value = float(np.max(np.abs(d[1])) if c.measure == "max" else np.sqrt(np.mean(d[1] ** 2)))
+                state = "pass" if value <= c.bound else "FAIL"
+            if c.measure == "max":
+                for sign in (1, -1):
+                    axd.axhline(sign * c.bound, color={"pass": "C2", "FAIL": "C3"}.get(state, "0.5"), ls="--",
+                                lw=1.0, label=f"bound \u00b1{c.bound:g} ({state})" if sign > 0 else None)
+            else:
+                axd.plot([], [], " ", label=(f"RMS {value:.3g}, " if value is not None else "")
+                         + f"bound {c.bound:g} ({state})")
         ax.set_ylabel(label, fontsize=8)
         axd.set_ylabel("difference", fontsize=8)
         for x in (ax, axd):
@@ -644,6 +685,6 @@ def _overlay(path: Path, ca, da, cb, db, pairs, diffs, pm: PlantMap, plant_name:
             if x.get_legend_handles_labels()[0]:
                 _outside_legend(x)
     axes[-1, 0].set_xlabel("time (ms)")
-    fig.suptitle(f"our {inst} (solid) vs {plant_name} (dashed), and their difference with its bound",
-                 fontsize=9)
+    axes[0, 0].set_title(f"our {inst} (solid) vs {plant_name} (dashed), and their difference with its bound",
+                         fontsize=9)
     return save(fig, path, dpi=100)

@@ -12,27 +12,31 @@ In the map file (:mod:`cosim.interop.compare`)::
     "plant.ia" = { max = 0.2, rms = 0.05, window = [0.1, 0.2], shift = 25e-6 }
 
 A figure passes when ``|theirs - ours| <= max(abs, rel * |ours|)`` (an omitted tolerance
-is 0). A signal's ``max`` bounds the largest ``|theirs - ours|`` over the window, ``rms``
-its RMS; theirs is read ``shift`` seconds later than ours (a plant that adds a sample of
-delay: one sample; interpolated linearly between their rows), the window defaults to the
-whole run. Without ``[criteria]``: every figure within 5 % of ours (``rel = 0.05``), no
-trajectory bound. Wall times are never compared by default.
+is 0; the same infinite or NaN value in both agrees). A signal's ``max`` bounds the
+largest ``|theirs - ours|`` over the window, ``rms`` its RMS; theirs is read ``shift``
+seconds later than ours (a plant that adds a sample of delay: one sample; interpolated
+linearly between their rows), the window defaults to the whole run, and a window that our
+run or theirs does not cover is not compared. Without ``[criteria]``: every figure within
+5 % of ours (``rel = 0.05``), no trajectory bound. The run's facts (simulated and wall
+time, record step) are not figures and are not compared by default.
 
 Each criterion ends ``pass``, ``fail`` or ``not compared`` (with the reason: their FMU
 lacks a variable the figure needs, their run could not compute it, their run failed). The
-comparison passes when no criterion failed, their run ended ``ok``, and every criterion
-the map states was compared (one it states but that cannot be checked is a failure of
-the comparison: a gate that cannot look must not say yes). A figure-default criterion
-that cannot be compared is listed and does not decide.
+comparison passes when no criterion failed, both runs ended ``ok``, something was
+compared, and every criterion the map states was compared (one it states but that cannot
+be checked is a failure of the comparison: a gate that cannot look must not say yes). A
+figure-default criterion that cannot be compared is listed and does not decide.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from cosim.analysis.figures import RUN_FACTS
 from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
@@ -79,10 +83,23 @@ class Criteria:
     given: bool               # the map has [criteria]
 
 
+def _float(v):
+    """``v`` as a finite float, or None (not a number, a bool, NaN, inf, or an integer too
+    large for a float: TOML integers have no bound)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
 def _nonneg(v, file, key) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v < math.inf):
-        raise ConfigError(f"expected a number >= 0, got {v!r}", file, key)
-    return float(v)
+    x = _float(v)
+    if x is None or x < 0.0:
+        raise ConfigError(f"expected a finite number >= 0, got {v!r:.40}", file, key)
+    return x
 
 
 def _figure(v, file, key, explicit=True) -> FigureCriterion:
@@ -130,16 +147,15 @@ def parse(raw, file: str) -> Criteria:
             raise ConfigError("expected max and/or rms: a bound on the difference", file, key)
         window = v.get("window")
         if window is not None:
-            ok = (isinstance(window, list) and len(window) == 2
-                  and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                          for x in window) and 0 <= window[0] < window[1])
-            if not ok:
-                raise ConfigError(f"expected [start, end] in seconds, 0 <= start < end, got {window!r}",
+            w = [_float(x) for x in window] if isinstance(window, list) and len(window) == 2 else None
+            if w is None or None in w or not 0.0 <= w[0] < w[1]:
+                raise ConfigError(f"expected [start, end] in seconds, 0 <= start < end, got {window!r:.60}",
                                   file, f"{key}.window")
-            window = (float(window[0]), float(window[1]))
-        shift = v.get("shift", 0.0)
-        if isinstance(shift, bool) or not isinstance(shift, (int, float)) or not math.isfinite(shift):
-            raise ConfigError(f"expected a time shift in seconds, got {shift!r}", file, f"{key}.shift")
+            window = (w[0], w[1])
+        shift = _float(v.get("shift", 0.0))
+        if shift is None:
+            raise ConfigError(f"expected a time shift in seconds, got {v.get('shift')!r:.40}", file,
+                              f"{key}.shift")
         for measure in ("max", "rms"):
             if measure in v:
                 signals.append(SignalCriterion(name, measure, _nonneg(v[measure], file, f"{key}.{measure}"),
@@ -161,9 +177,11 @@ def _near(name: str, names) -> str:
 def check_names(crit: Criteria, file: str, our_figures: dict, our_errors: dict, our_columns) -> None:
     """A ConfigError for a criterion naming a figure or signal our run does not have (a typo
     in the map, not a difference between the plants)."""
+    names = [k for k, v in our_figures.items() if _number(v) or v is None]
     for name in crit.figures:
-        if name not in our_figures and name not in our_errors and "all" not in our_errors:
-            raise ConfigError(f"our run has no figure {name!r}{_near(name, our_figures)}", file,
+        known = name in names or name in our_errors or "all" in our_errors
+        if not known or name == "metric_errors":
+            raise ConfigError(f"our run has no figure {name!r}{_near(name, names)}", file,
                               f"criteria.figures.{name}")
     for c in crit.signals:
         if c.signal not in our_columns:
@@ -175,17 +193,22 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _is_wall(name: str) -> bool:
-    return "wall" in name
+def _is_figure(name: str, value) -> bool:
+    """A figure of what the run computed, for the default criterion: not the run's facts
+    (simulated and wall time, record step), not a wall time of an FMU's own."""
+    return (_number(value) or value is None) and name not in RUN_FACTS and "wall" not in name \
+        and name != "metric_errors"
 
 
-def judge_figures(crit: Criteria, fig_a: dict, fig_b: dict, their_status: str, why_missing) -> list[dict]:
-    """One verdict per figure criterion. ``why_missing(name)``: the reason a figure is not in
-    their run."""
+def judge_figures(crit: Criteria, fig_a: dict, fig_b: dict, why_missing) -> list[dict]:
+    """One verdict per figure criterion: the stated ones, then (with a default) every other
+    figure of ours, those our run could not compute included. ``why_missing(name)``: the
+    reason a figure is not in their run."""
     errs_a = fig_a.get("metric_errors") or {}
     names = list(crit.figures)
     if crit.default is not None:
-        names += [k for k, v in fig_a.items() if _number(v) and not _is_wall(k) and k not in crit.figures]
+        ours = {**{k: None for k in errs_a if k != "all"}, **fig_a}
+        names += [k for k, v in ours.items() if _is_figure(k, v) and k not in crit.figures]
     out = []
     for name in names:
         c = crit.figures.get(name, crit.default)
@@ -197,8 +220,10 @@ def judge_figures(crit: Criteria, fig_a: dict, fig_b: dict, their_status: str, w
         elif not _number(v["theirs"]):
             v.update(verdict=NOT_COMPARED, reason=why_missing(name))
         elif not (math.isfinite(v["ours"]) and math.isfinite(v["theirs"])):
-            v.update(verdict=FAIL, bound=c.bound(v["ours"]) if math.isfinite(v["ours"]) else None,
-                     difference=None, reason="not finite")
+            same = v["ours"] == v["theirs"] or (math.isnan(v["ours"]) and math.isnan(v["theirs"]))
+            v.update(verdict=PASS if same else FAIL, difference=None,
+                     bound=c.bound(v["ours"]) if math.isfinite(v["ours"]) else None,
+                     reason="the same non-finite value in both" if same else "not finite in one run")
         else:
             d = v["theirs"] - v["ours"]
             b = c.bound(v["ours"])
@@ -211,18 +236,31 @@ def signal_difference(c: SignalCriterion, ta, ya, tb, yb):
     """``(t, d)`` over the criterion's window: our times ``ta`` in it whose shifted time
     lies within their run, and ``d = theirs(t + shift) - ours(t)`` (theirs already in our
     units, interpolated linearly); or a str saying why there is nothing to compare."""
-    lo, hi = c.window if c.window is not None else (ta[0], ta[-1])
+    if len(ta) == 0:
+        return "our run recorded no rows"
     if len(tb) == 0:
         return "their run recorded no rows"
-    tol = 1e-9 * max(abs(hi), 1e-9)
+    lo, hi = c.window if c.window is not None else (ta[0], ta[-1])
+    tol = 1e-9 * max(abs(ta[-1]), 1e-9)   # the rows' time scale, not the window's
+    if hi > ta[-1] + tol:
+        return f"the window [{lo:g}, {hi:g}] s runs past the end of our run ({ta[-1]:g} s)"
+    # theirs must reach as far as a whole run of theirs would: to the window's end, read
+    # `shift` later, but not past our run's end (their stop time is ours)
+    need_lo, need_hi = max(lo + c.shift, ta[0]), min(hi + c.shift, ta[-1])
+    if tb[0] > need_lo + tol or tb[-1] < need_hi - tol:
+        return (f"their run covers {tb[0]:g} to {tb[-1]:g} s, not the window [{lo:g}, {hi:g}] s"
+                + (_shifted(c.shift) if c.shift else ""))
     sel = (ta >= lo - tol) & (ta <= hi + tol) & (ta + c.shift >= tb[0] - tol) & (ta + c.shift <= tb[-1] + tol)
     if not sel.any():
-        return (f"no row of ours in the window [{lo:g}, {hi:g}] s with their run covering it"
-                + (f" {c.shift:g} s later" if c.shift else "") + f" (theirs: {tb[0]:g} to {tb[-1]:g} s)")
+        return f"no row of ours in the window [{lo:g}, {hi:g}] s" + (_shifted(c.shift) if c.shift else "")
     t = ta[sel]
     same = c.shift == 0.0 and len(ta) == len(tb) and np.array_equal(ta, tb)
     theirs = yb[sel] if same else np.interp(t + c.shift, tb, yb)
     return t, theirs - ya[sel]
+
+
+def _shifted(shift: float) -> str:
+    return f", theirs read {shift:g} s later" if shift > 0 else f", theirs read {-shift:g} s earlier"
 
 
 def judge_signal(c: SignalCriterion, diff) -> dict:
@@ -241,34 +279,44 @@ def judge_signal(c: SignalCriterion, diff) -> dict:
         value, v["at_s"] = float(a[k]), float(t[k])
     else:
         value = float(np.sqrt(np.mean(d ** 2)))
-    v.update(value=value, rows=int(len(t)), verdict=PASS if value <= c.bound else FAIL)
+    v.update(value=value, rows=int(len(t)), span_s=[float(t[0]), float(t[-1])],
+             verdict=PASS if value <= c.bound else FAIL)
     if not math.isfinite(value):
         v.update(verdict=FAIL, reason="not finite")
     return v
 
 
-def overall(verdicts: list[dict], their_status: str) -> tuple[str, list[str]]:
-    """The comparison's verdict and why."""
+def overall(verdicts: list[dict], their_status: str, our_status: str = "ok") -> tuple[str, list[str]]:
+    """The comparison's verdict and why: it fails when a criterion failed, a stated one
+    could not be compared, nothing at all was compared, or either run did not end ``ok``."""
     why = []
-    if their_status != "ok":
-        why.append(f"their run ended {their_status!r}")
+    for who, status in (("our", our_status), ("their", their_status)):
+        if status != "ok":
+            why.append(f"{who} run ended {status!r}")
     failed = [v["criterion"] for v in verdicts if v["verdict"] == FAIL]
     if failed:
-        why.append(f"{len(failed)} of {len(verdicts)} criteria failed: {', '.join(failed)}")
+        why.append(f"{len(failed)} of {len(verdicts)} {'criterion' if len(verdicts) == 1 else 'criteria'} "
+                   f"failed: {', '.join(failed)}")
     unchecked = [v["criterion"] for v in verdicts if v["verdict"] == NOT_COMPARED and v["explicit"]]
     if unchecked:
-        why.append(f"{len(unchecked)} stated criteria could not be compared: {', '.join(unchecked)}")
-    if not verdicts:
-        why.append("no criterion to compare")
+        why.append(f"{len(unchecked)} stated {'criterion' if len(unchecked) == 1 else 'criteria'} could "
+                   f"not be compared: {', '.join(unchecked)}")
+    if not any(v["verdict"] in (PASS, FAIL) for v in verdicts):
+        why.append("nothing was compared" + (f" ({len(verdicts)} criteria, none could be)" if verdicts
+                                             else ": no criterion (figure_default = false and none stated)"))
     return (FAIL if why else PASS), why
 
 
 def write_junit(path, result: dict) -> None:
-    """``result`` (compare.json's dict) as a JUnit XML report: one test case per criterion
-    (a failure for ``fail`` and for a stated criterion not compared, skipped for a default
-    one), and one for their run's status."""
+    """``result`` (compare.json's dict) as a JUnit XML report (Jenkins' junit-10.xsd): one
+    test case for the verdict (a failure exactly when ``cosim compare`` exits 1), one for
+    their run's status, one per criterion (a failure for ``fail`` and for a stated criterion
+    not compared, skipped for a default one)."""
     verdicts = result["criteria"]
-    cases = []
+    overall_case = ET.Element("testcase", classname="compare", name="the comparison passes", time="0")
+    if result["verdict"] != PASS:   # so that a failure of the exit status is one here too
+        ET.SubElement(overall_case, "failure", message="; ".join(result["why"]))
+    cases = [overall_case]
     status = result["status"][1]
     run_case = ET.Element("testcase", classname="compare.run", name="their run ends ok", time="0")
     if status != "ok":
@@ -297,6 +345,7 @@ def write_junit(path, result: dict) -> None:
                       failures=str(failures), errors="0", time=suite.get("time"))
     root.append(suite)
     ET.indent(root)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
 
 
@@ -310,6 +359,8 @@ def describe(v: dict) -> str:
         return (f"{v['verdict']}: ours {v['ours']:.6g}, theirs {v['theirs']:.6g}, difference "
                 f"{v['difference']:.3g}, allowed {v['bound']:.3g} ({v['tolerance']})")
     where = f" at {v['at_s']:.6g} s" if "at_s" in v else ""
+    what = "largest |difference|" if v["measure"] == "max" else "RMS difference"
     win = f" over [{v['window'][0]:g}, {v['window'][1]:g}] s" if v["window"] else " over the run"
-    shift = f", theirs {v['shift_s']:g} s later" if v["shift_s"] else ""
-    return f"{v['verdict']}: {v['measure']} |difference| {v['value']:.3g}{where}, allowed {v['bound']:.3g}{win}{shift}"
+    rows = f" ({v['rows']} rows, {v['span_s'][0]:g} to {v['span_s'][1]:g} s)"
+    shift = _shifted(v["shift_s"]) if v["shift_s"] else ""
+    return f"{v['verdict']}: {what} {v['value']:.3g}{where}, allowed {v['bound']:.3g}{win}{rows}{shift}"

@@ -38,7 +38,7 @@ def native(tmp_path_factory):
         pytest.skip("needs gcc and fmpy's FMI headers")
     d = tmp_path_factory.mktemp("native_gate")
     return {"same": build_native_fmu("fmi2", d), "r110": build_native_fmu("fmi2", d, r_factor=1.1),
-            "fail": build_native_fmu("fmi2", d, fail_at=0.05)}
+            "fail": build_native_fmu("fmi2", d, fail_at=0.05), "crash": build_native_fmu("fmi2", d, crash_at=0.0)}
 
 
 def _compare(tmp_path, plant, map_text=None, map_path=None, extra=()):
@@ -69,8 +69,8 @@ def test_our_plant_against_itself_passes_every_criterion(tmp_path, built, capsys
     assert out.rstrip().splitlines()[-1] == "verdict: PASS"
     root = etree.parse(str(tmp_path / "junit.xml")).getroot()
     cases = root.findall("testsuite/testcase")
-    assert len(cases) == len(r["criteria"]) + 1            # + their run's status
-    assert {c.get("name") for c in cases} == set(v) | {"their run ends ok"}
+    assert len(cases) == len(r["criteria"]) + 2            # + the verdict and their run's status
+    assert {c.get("name") for c in cases} == set(v) | {"the comparison passes", "their run ends ok"}
     assert root.get("failures") == "0" and root.find("testsuite").get("skipped") == "0"
     md = (tmp_path / "cmp" / "compare.md").read_text()
     assert md.splitlines()[2].startswith("**Verdict: PASS**")
@@ -125,15 +125,49 @@ fsw_device_hz = { rel = 0.01 }
 
 
 @needs_gcc
-def test_their_run_failing_is_a_verdict_with_the_report_written(tmp_path, native):
-    status, r = _compare(tmp_path, native["fail"], GATE)
-    assert status == 1 and r["verdict"] == "fail" and r["status"] == ["ok", "failed"]
-    assert r["why"][0] == "their run ended 'failed'"
-    assert etree.parse(str(tmp_path / "junit.xml")).find(".//testcase[@name='their run ends ok']/failure") is not None
+@pytest.mark.parametrize("kind, status", [("fail", "failed"), ("crash", "crashed")])
+def test_their_run_failing_is_a_verdict_with_the_report_written(tmp_path, native, kind, status):
+    """An error at 0.05 s, or a crash in the first step (no row at all): exit 1, the report
+    written; the trajectory their run does not cover is not compared, not passed."""
+    code, r = _compare(tmp_path, native[kind], GATE)
+    assert code == 1 and r["verdict"] == "fail" and r["status"] == ["ok", status]
+    assert r["why"][0] == f"their run ended {status!r}"
+    v = {x["criterion"]: x for x in r["criteria"]}
+    assert v["signal plant.ia max"]["verdict"] == "not compared"
+    assert v["figure i1_A"]["verdict"] == "not compared" and status in v["figure i1_A"]["reason"]
+    root = etree.parse(str(tmp_path / "junit.xml"))
+    assert root.find(".//testcase[@name='their run ends ok']/failure") is not None
+    assert (tmp_path / "cmp" / "compare.md").read_text().splitlines()[2].startswith("**Verdict: FAIL**")
+
+
+def test_a_signal_typo_is_refused_before_anything_runs_and_no_old_verdict_stays(tmp_path, built, capsys):
+    """Bad input exits 2 before the runs (their folders are not made) and removes the
+    compare.json and JUnit file of an earlier comparison in the same places."""
+    (tmp_path / "cmp").mkdir()
+    for old in ("compare.json", "compare.md", "compare.png"):
+        (tmp_path / "cmp" / old).write_text("an earlier verdict: pass")
+    (tmp_path / "junit.xml").write_text("<testsuites/>")
+    text = OURS_MAP.read_text().split("[criteria]")[0] + '[criteria.signals]\n"plant.iz" = { max = 0.1 }\n'
+    status, r = _compare(tmp_path, built["vsi_rl"], text)
+    err = capsys.readouterr().err
+    assert status == 2 and "our 'plant' has no variable 'iz'; its variables: Vdc, R, L" in err
+    assert not (tmp_path / "cmp" / "ours").exists()
+    assert sorted(p.name for p in (tmp_path / "cmp").iterdir()) == [] and not (tmp_path / "junit.xml").exists()
+
+
+def test_the_junit_file_may_go_into_a_new_folder_but_not_onto_the_reports(tmp_path, built, capsys):
+    out = tmp_path / "cmp"
+    args = ["compare", "vsi-rl-fcs", "--plant", str(built["vsi_rl"]), "--map", str(OURS_MAP), "--out", str(out),
+            "--no-plots", "--junit"]
+    assert main(args + [str(out / "compare.json")]) == 2
+    assert "one of the comparison's own files" in capsys.readouterr().err
+    assert main(args + [str(tmp_path / "ci" / "reports" / "j.xml")]) == 0
+    assert etree.parse(str(tmp_path / "ci" / "reports" / "j.xml")).getroot().get("failures") == "0"
 
 
 @pytest.mark.parametrize("criteria, key", [
     ('[criteria.figures]\nthd_h5O_pct = { rel = 0.1 }', "criteria.figures.thd_h5O_pct"),
+    ('[criteria.figures]\nmetric_errors = { rel = 0.1 }', "criteria.figures.metric_errors"),
     ('[criteria.signals]\n"plant.iz" = { max = 0.1 }', 'criteria.signals."plant.iz"'),
     ('[criteria.signals]\n"plant.ia" = { max = 0.1, window = [0.2] }', 'criteria.signals."plant.ia".window'),
 ])
