@@ -15,8 +15,9 @@ A figure passes when ``|theirs - ours| <= max(abs, rel * |ours|)`` (an omitted t
 is 0; the same infinite or NaN value in both agrees). A signal's ``max`` bounds the
 largest ``|theirs - ours|`` over the window, ``rms`` its RMS; theirs is read ``shift``
 seconds later than ours (a plant that adds a sample of delay: one sample; interpolated
-linearly between their rows), the window defaults to the whole run, and a window that our
-run or theirs does not cover is not compared. Without ``[criteria]``: every figure within
+linearly between their rows), the window defaults to the whole run (times in s, or with a
+unit of time as ``--set`` takes them: ``"25us"``), and a window that our run or theirs does
+not cover is not compared. Without ``[criteria]``: every figure within
 5 % of ours (``rel = 0.05``), no trajectory bound. The run's facts (simulated and wall
 time, record step) are not figures and are not compared by default.
 
@@ -37,6 +38,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from cosim.analysis.figures import RUN_FACTS
+from cosim.engine import units
 from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
@@ -95,6 +97,39 @@ def _float(v):
     return x if math.isfinite(x) else None
 
 
+def _seconds(v):
+    """A time in s: a number, or a string with a unit of time (``"25us"``, ``"0.1 s"``, as
+    ``--set`` takes them); None if it is neither (a ValueError for a unit that is not of
+    time)."""
+    if isinstance(v, str):
+        parts = units.split(v)
+        if parts is None:
+            return None
+        return units.convert(*parts, "s")
+    return _float(v)
+
+
+def _time(v, file, key, what) -> float:
+    try:
+        t = _seconds(v)
+    except ValueError as e:   # a unit that is not one of time
+        raise ConfigError(str(e), file, key) from None
+    if t is None:
+        raise ConfigError(f"expected {what} in seconds (or with a unit: \"25us\"), got {v!r:.40}", file, key)
+    return t
+
+
+def _window(v, file, key):
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != 2:
+        raise ConfigError(f"expected [start, end] in seconds, got {v!r:.60}", file, key)
+    lo, hi = (_time(x, file, key, "[start, end]") for x in v)
+    if not 0.0 <= lo < hi:
+        raise ConfigError(f"expected [start, end] with 0 <= start < end, got {v!r:.60}", file, key)
+    return lo, hi
+
+
 def _nonneg(v, file, key) -> float:
     x = _float(v)
     if x is None or x < 0.0:
@@ -145,17 +180,8 @@ def parse(raw, file: str) -> Criteria:
         known_keys(v, _SIGNAL_KEYS, file, key)
         if "max" not in v and "rms" not in v:
             raise ConfigError("expected max and/or rms: a bound on the difference", file, key)
-        window = v.get("window")
-        if window is not None:
-            w = [_float(x) for x in window] if isinstance(window, list) and len(window) == 2 else None
-            if w is None or None in w or not 0.0 <= w[0] < w[1]:
-                raise ConfigError(f"expected [start, end] in seconds, 0 <= start < end, got {window!r:.60}",
-                                  file, f"{key}.window")
-            window = (w[0], w[1])
-        shift = _float(v.get("shift", 0.0))
-        if shift is None:
-            raise ConfigError(f"expected a time shift in seconds, got {v.get('shift')!r:.40}", file,
-                              f"{key}.shift")
+        window = _window(v.get("window"), file, f"{key}.window")
+        shift = _time(v.get("shift", 0.0), file, f"{key}.shift", "a time shift")
         for measure in ("max", "rms"):
             if measure in v:
                 signals.append(SignalCriterion(name, measure, _nonneg(v[measure], file, f"{key}.{measure}"),

@@ -24,17 +24,24 @@ def test_no_criteria_means_every_figure_within_5_pct():
     ({"figures": {"thd_h50_pct": 0.05}}, "criteria.figures.thd_h50_pct", "rel and/or abs"),
     ({"signals": {"plant.ia": {"window": [0.1, 0.2]}}}, 'criteria.signals."plant.ia"', "max and/or rms"),
     ({"signals": {"plant.ia": {"max": 1, "window": [0.2, 0.1]}}}, 'criteria.signals."plant.ia".window', "start < end"),
-    ({"signals": {"plant.ia": {"max": 1, "shift": "1 sample"}}}, 'criteria.signals."plant.ia".shift', "seconds"),
+    ({"signals": {"plant.ia": {"max": 1, "shift": "1 sample"}}}, 'criteria.signals."plant.ia".shift', "unknown unit 'sample'"),
+    ({"signals": {"plant.ia": {"max": 1, "shift": "25 A"}}}, 'criteria.signals."plant.ia".shift', "a unit of A, not of s"),
+    ({"signals": {"plant.ia": {"max": 1, "shift": "soon"}}}, 'criteria.signals."plant.ia".shift', "seconds"),
     ({"signals": {"ia": {"max": 1}}}, "criteria.signals.ia", "instance.variable"),
     ({"figure_default": 0.05}, "criteria.figure_default", "or false"),
     ({"figures": {"x": {"abs": 10 ** 400}}}, "criteria.figures.x.abs", "finite number"),
     ({"signals": {"p.x": {"max": 1, "shift": 10 ** 400}}}, 'criteria.signals."p.x".shift', "seconds"),
-    ({"signals": {"p.x": {"max": 1, "window": [0, 10 ** 400]}}}, 'criteria.signals."p.x".window', "start < end"),
+    ({"signals": {"p.x": {"max": 1, "window": [0, 10 ** 400]}}}, 'criteria.signals."p.x".window', "[start, end]"),
 ])
 def test_bad_criteria_name_the_file_and_key(raw, key, words):
     with pytest.raises(ConfigError) as e:
         crit.parse(raw, "m.toml")
     assert e.value.file == "m.toml" and e.value.key == key and words in str(e.value)
+
+
+def test_times_may_carry_a_unit_as_with_set():
+    c = crit.parse({"signals": {"p.x": {"max": 1, "window": ["100ms", "0.2 s"], "shift": "25us"}}}, "m")
+    assert c.signals[0].window == (0.1, 0.2) and c.signals[0].shift == 25e-6
 
 
 def _figs(ours, theirs, c):
