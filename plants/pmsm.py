@@ -97,7 +97,8 @@ residue). So the located event is as accurate as the RK4 solution it is found on
 ideal case's error estimate holds piecewise. tests/plants/test_pmsm_dead_time.py checks
 against an independent integration, the machine in phase quantities with the diode logic
 as ``solve_ivp`` events (``Ld = Lq``): within 1.7e-11 A over every kind of event; for
-``Ld != Lq`` that a floating current stays at zero on the RK4 solution itself. The dead-time
+``Ld != Lq`` against the stationary frame with an angle-dependent inductance (a floating
+phase solved there with its voltage): within 3.9e-11 A. The dead-time
 path is plain Python too, and slower: it is taken from a step's first edge until its
 dead times end, and the rest of the step goes the ideal way (``python
 bench/bench_dead_time.py``: over random gates changing every fourth 12.5 us step, 2 us of

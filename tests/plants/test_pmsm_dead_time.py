@@ -66,12 +66,67 @@ def _rhs(mode, g, locked, tl):
     return f
 
 
-def _settle(mode, g, y, seen=None):
+class _Salient:
+    """The machine with ``Ld != Lq`` in the stationary frame: flux ``L(theta) i + psi (cos,
+    sin)``, ``L(theta) = R(theta)^T diag(Ld, Lq) R(theta)``, so ``L di/dt = v - Rs i -
+    omega_e L'(theta) i - omega_e psi (-sin, cos)``. A floating phase x keeps ``i`` on the
+    line normal to its axis ``e_x``: ``di/dt = j n_x``, and ``(j, u_x)`` solve the two
+    voltage equations together (two floating: no current, the two leg voltages solved).
+    The plant instead solves ``di_x/dt = 0`` in the rotor frame: they share no code."""
+
+    def __init__(self, Ld, Lq):
+        self.Ld, self.Lq = Ld, Lq
+        self.E = [np.array([math.cos(f), math.sin(f)]) for f in PHI]
+
+    def _solve(self, mode, g, y):
+        Ld, Lq = self.Ld, self.Lq
+        i = np.array([y[0], (y[1] - y[2]) / math.sqrt(3.0)])
+        we, th = P * y[3], y[4]
+        c, s, dl = math.cos(th), math.sin(th), Ld - Lq
+        L = np.array([[Ld * c * c + Lq * s * s, dl * s * c], [dl * s * c, Ld * s * s + Lq * c * c]])
+        dL = dl * np.array([[-math.sin(2 * th), math.cos(2 * th)], [math.cos(2 * th), math.sin(2 * th)]])
+        u = [VDC * g[x] if m == ON else 0.0 if m == LO else VDC if m == HI else None
+             for x, m in enumerate(mode)]
+        fl = [x for x in range(3) if mode[x] == FL]
+        r = -RS * i - we * dL @ i - we * PSI * np.array([-s, c])
+        r = r + sum(2 / 3 * u[x] * self.E[x] for x in range(3) if x not in fl)
+        di = np.zeros(2)
+        if not fl:
+            di = np.linalg.solve(L, r)
+        elif len(fl) == 1:
+            x = fl[0]
+            n = np.array([-self.E[x][1], self.E[x][0]])
+            j, u[x] = np.linalg.solve(np.column_stack([L @ n, -2 / 3 * self.E[x]]), r)
+            di = j * n
+        elif len(fl) == 2:
+            u[fl[0]], u[fl[1]] = np.linalg.solve(2 / 3 * np.column_stack([self.E[fl[0]], self.E[fl[1]]]), -r)
+        else:
+            e = _emf(y)
+            u = [0.5 * (VDC - max(e) - min(e)) + ex for ex in e]
+        return di, [float(v) for v in u]
+
+    def legs(self, mode, g, y):
+        return self._solve(mode, g, y)[1]
+
+    def rhs(self, mode, g, locked, tl):
+        def f(_, y):
+            di = self._solve(mode, g, y)[0]
+            r3 = math.sqrt(3.0) / 2
+            ia, ib = y[0], (y[1] - y[2]) / math.sqrt(3.0)
+            c, s = math.cos(y[4]), math.sin(y[4])
+            i_d, i_q = c * ia + s * ib, -s * ia + c * ib
+            te = 1.5 * P * (PSI * i_q + (self.Ld - self.Lq) * i_d * i_q)
+            dw = 0.0 if locked else (te - tl) / J
+            return [di[0], -0.5 * di[0] + r3 * di[1], -0.5 * di[0] - r3 * di[1], dw, P * y[3]]
+        return f
+
+
+def _settle(mode, g, y, seen=None, legs=_legs):
     for _ in range(3):
         fl = [x for x in range(3) if mode[x] == FL]
         if not fl:
             return
-        u = _legs(mode, g, y)
+        u = legs(mode, g, y)
         x = max(fl, key=lambda k: max(-u[k], u[k] - VDC))
         if 0.0 <= u[x] <= VDC:
             return
@@ -80,11 +135,13 @@ def _settle(mode, g, y, seen=None):
             seen[f"fl>{mode[x]}"] = seen.get(f"fl>{mode[x]}", 0) + 1
 
 
-def _reference(seq, h, td, w0, locked, tl=0.0, seen=None):
+def _reference(seq, h, td, w0, locked, tl=0.0, seen=None, legs=_legs, rhs=_rhs):
     """Step ends ``(ia, ib, ic, omega_m)`` by DOP853 (rtol 1e-12) between the known times
     (step starts, dead-time ends) and the diode events; ``seen`` counts the mode changes
     (``"lo>fl"``: a lower diode's current reached zero, ``"fl>hi"``: a floating leg's
-    voltage reached the upper rail, ``"2fl"``: two legs floating)."""
+    voltage reached the upper rail, ``"2fl"``: two legs floating). ``legs`` and ``rhs``:
+    the machine (default: ``Ld = Lq`` in phase quantities; :class:`_Salient` for
+    ``Ld != Lq``)."""
     seen = {} if seen is None else seen
     y = np.array([0.0, 0.0, 0.0, w0, 0.0])
     cmd, off_until, mode = (0, 0, 0), [-1.0] * 3, [ON] * 3
@@ -96,7 +153,7 @@ def _reference(seq, h, td, w0, locked, tl=0.0, seen=None):
                 off_until[x] = t0 + td
                 mode[x] = LO if y[x] > 0 else HI if y[x] < 0 else FL
         cmd = g
-        _settle(mode, g, y, seen)
+        _settle(mode, g, y, seen, legs)
         t = t0
         while t < t1 - 1e-18:
             ends = [v for v in off_until if t + 1e-15 < v < t1]
@@ -112,11 +169,11 @@ def _reference(seq, h, td, w0, locked, tl=0.0, seen=None):
                 elif mode[x] == FL:          # the floating leg's voltage reaching a rail
                     for rail, new, d in ((0.0, LO, -1), (VDC, HI, 1)):
                         def ev(_, yy, x=x, rail=rail, mode=tuple(mode)):
-                            return _legs(mode, g, yy)[x] - rail
+                            return legs(mode, g, yy)[x] - rail
                         ev.terminal, ev.direction = True, d
                         events.append(ev)
                         owners.append((x, new))
-            sol = solve_ivp(_rhs(tuple(mode), g, locked, tl), (t, t_next), y, method="DOP853",
+            sol = solve_ivp(rhs(tuple(mode), g, locked, tl), (t, t_next), y, method="DOP853",
                             rtol=1e-12, atol=1e-12, events=events or None)
             y = sol.y[:, -1].copy()
             hits = [(e[0], j) for j, e in enumerate(sol.t_events or []) if len(e)]
@@ -131,13 +188,13 @@ def _reference(seq, h, td, w0, locked, tl=0.0, seen=None):
                     y[:3] = 0.0
                 elif new == FL:
                     y[x] = 0.0
-                _settle(mode, g, y, seen)
+                _settle(mode, g, y, seen, legs)
             else:
                 t = t_next
                 for x in range(3):
                     if mode[x] != ON and off_until[x] <= t + 1e-15:
                         mode[x] = ON
-                _settle(mode, g, y, seen)   # the floating legs' voltages jump with it
+                _settle(mode, g, y, seen, legs)   # the floating legs' voltages jump with it
         out.append((y[0], y[1], y[2], y[3]))
     return np.array(out)
 
@@ -265,3 +322,38 @@ def test_a_floating_leg_holds_its_current_at_zero_on_a_salient_machine(floating,
     for k in range(3):
         if floating[k]:
             assert abs(m._phase_current(k, new, th + new[3])) < 1e-9
+
+
+_SALIENT = ["random, dead time > step", "d-axis current, floating legs reach the upper rail",
+            "free speed, both rails", "all legs off: two float, no current",
+            "all legs off at 3800 rpm: the diodes rectify the back-EMF"]
+
+
+@pytest.mark.parametrize("case", _SALIENT)
+def test_a_salient_machine_against_solve_ivp_in_the_stationary_frame(case):
+    """``Ld = 10 mH``, ``Lq = 25 mH``: the plant's rotor-frame solve against the stationary
+    frame with an angle-dependent inductance, over the gate sequences above. Measured:
+    3.6e-15 to 3.9e-11 A, at most 7.2e-12 rad/s."""
+    make, h, td, w0, locked, must = _CASES[case]
+    seq = make()
+    machine = _Salient(10e-3, 25e-3)
+    m, got = _run(seq, h, td, w0, locked, Ld=10e-3, Lq=25e-3)
+    seen = {}
+    ref = _reference(seq, h, td, w0, locked, seen=seen, legs=machine.legs, rhs=machine.rhs)
+    assert set(k for k in seen if k.startswith("fl>") or k.endswith(">fl")), seen   # diodes block, legs float
+    assert np.max(np.abs(ref[:, :3])) > 0.4
+    err_i = np.max(np.abs(got[:, :3] - ref[:, :3]))
+    err_w = np.max(np.abs(got[:, 3] - ref[:, 3]))
+    assert err_i < 1e-9 and err_w < 1e-9, (err_i, err_w, seen)
+
+
+def test_the_two_references_agree_for_a_round_rotor():
+    """The stationary-frame reference at ``Ld = Lq`` against the phase-quantity one: it is
+    itself checked (measured 8.7e-15 to 4.5e-13)."""
+    for case in ("free speed, both rails", "all legs off: two float, no current"):
+        make, h, td, w0, locked, _ = _CASES[case]
+        seq = make()
+        round_rotor = _Salient(LS, LS)
+        a = _reference(seq, h, td, w0, locked)
+        b = _reference(seq, h, td, w0, locked, legs=round_rotor.legs, rhs=round_rotor.rhs)
+        assert np.max(np.abs(a - b)) < 1e-10
