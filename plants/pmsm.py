@@ -83,8 +83,9 @@ keeps it so. With no neutral wire the other two phases then carry ``+-i`` in ser
 floating leg's voltage is the neutral's plus its back-EMF (plus, for ``Ld != Lq``, the
 flux the other currents induce in it), and it is solved at every RK stage from
 ``di_x/dt = 0``, which is linear in that voltage for any ``Ld``, ``Lq``. When it would leave
-``[0, Vdc]`` (the back-EMF pushing the leg past a rail) that rail's diode conducts and the
-current leaves zero on its side. Two floating legs leave no current; three (a start at
+``[0, Vdc]`` (the back-EMF pushing the leg past a rail, by more than 1e-9 Vdc: with no
+back-EMF and its neighbours on one rail it is on that rail to round-off, and stays
+floating) that rail's diode conducts and the current leaves zero on its side. Two floating legs leave no current; three (a start at
 rest with every leg switched) leave the back-EMF alone, and the diodes rectify it when the
 line-to-line back-EMF exceeds ``Vdc``.
 
@@ -155,6 +156,7 @@ _NO_DEAD = (0.0, 0.0, 0.0)
 _ALL_ON = (_ON, _ON, _ON)
 _MAX_EVENTS = 24
 _XTOL = 1e-15   # s: event times are located to this on the sub-step's RK4 solution
+_VTOL = 1e-9    # of Vdc: a floating leg this close to a rail is on it, not past it (round-off)
 
 
 def _wrap(theta):
@@ -274,6 +276,8 @@ class Pmsm(CountedSwitches):
         self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
         if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
             self._dead, self._mode = _NO_DEAD, _ALL_ON   # switched off mid-way
+        elif max(getattr(self, "_dead", _NO_DEAD)) > self.t_dead:   # shortened mid-way
+            self._dead = tuple(min(d, self.t_dead) for d in self._dead)
         if self.speed_locked not in (True, False):  # also accepts 0/1 and numpy bools
             raise ParameterError("speed_locked", self.speed_locked, "{False, True}")
         self.speed_locked = bool(self.speed_locked)
@@ -388,7 +392,11 @@ class Pmsm(CountedSwitches):
         if type(gates) is not tuple or gates != prev:
             gates = sw.apply(gates)
         if self.t_dead > 0.0 and (gates != prev or self._dead != _NO_DEAD):
-            self._step_dead(gates, prev, tlj, h)
+            try:   # the state is written at its end: a failure leaves it, and the counters, as they were
+                self._step_dead(gates, prev, tlj, h)
+            except BaseException:
+                sw.undo(prev)
+                raise
             return
         self._ideal(gates, tlj, h, self._n, self._hs)
 
@@ -595,19 +603,22 @@ class Pmsm(CountedSwitches):
             u = self._rates(state[0], state[1], state[2], th, mode,
                             self._known(gates, mode), tlj)[3]
             over = max(fl, key=lambda x: max(-u[x], u[x] - self.Vdc))
-            if 0.0 <= u[over] <= self.Vdc:
+            tol = _VTOL * self.Vdc
+            if -tol <= u[over] <= self.Vdc + tol:
                 return
             mode[over] = _LO if u[over] < 0.0 else _HI
 
     def _violation(self, x, state, th, gates, mode, tlj):
         """How far leg ``x`` is past what its mode allows (> 0: an event happened): a
-        diode's current of the wrong sign, a floating leg's voltage outside the DC link."""
+        diode's current of the wrong sign, a floating leg's voltage outside the DC link (by
+        more than round-off: a floating leg whose conducting neighbours sit on one rail,
+        with no back-EMF, is on that rail within a few ulp, and must stay floating)."""
         if mode[x] == _LO:
             return -self._phase_current(x, state, th)
         if mode[x] == _HI:
             return self._phase_current(x, state, th)
         u = self._rates(state[0], state[1], state[2], th, mode, self._known(gates, mode), tlj)[3]
-        return max(-u[x], u[x] - self.Vdc)
+        return max(-u[x], u[x] - self.Vdc) - _VTOL * self.Vdc
 
     def _step_dead(self, gates, cmd, tlj, h):
         """One step of ``h`` with dead time (``cmd``: the gates commanded before ``gates``).
@@ -676,19 +687,12 @@ class Pmsm(CountedSwitches):
                 dt = hit[0]
                 new, inc = self._piece(state, th0, dt, mode, u, tlj)
             state = new
-            ended = False
-            for x in range(3):
-                area[x] += inc[x]
-                if dead[x] > 0.0:
-                    dead[x] = dead[x] - dt if dead[x] - dt > 1e-15 * h else 0.0
-                    if dead[x] == 0.0:
-                        mode[x], ended = _ON, True
+            th = th0 + state[3]
             if hit is None and dt == t_grid - t:
                 t, k = t_grid, k + 1
             else:
                 t += dt
-            th = th0 + state[3]
-            if hit is not None:
+            if hit is not None:   # the event first, in the modes it was found in
                 x = hit[1]
                 if mode[x] in (_LO, _HI):   # the diode blocks: the leg floats from here
                     mode[x] = _FL
@@ -696,7 +700,14 @@ class Pmsm(CountedSwitches):
                     u_x = self._rates(state[0], state[1], state[2], th, mode,
                                       self._known(gates, mode), tlj)[3][x]
                     mode[x] = _LO if u_x < 0.5 * self.Vdc else _HI
-            state = self._project(state, th, mode)
+            state = self._project(state, th, mode)   # floating currents to exactly 0
+            ended = False
+            for x in range(3):   # then the dead times that end here: those legs as commanded
+                area[x] += inc[x]
+                if dead[x] > 0.0:
+                    dead[x] = dead[x] - dt if dead[x] - dt > 1e-15 * h else 0.0
+                    if dead[x] == 0.0:
+                        mode[x], ended = _ON, True
             if hit is not None or ended:   # a leg's voltage jumped: the floating ones move
                 self._settle(state, th, gates, mode, tlj)
         i_d, i_q, w, dth = state

@@ -229,6 +229,18 @@ class TwoLevelSwitchCounter:
         self.gates = new
         return new
 
+    def undo(self, gates):
+        """Take back the last :meth:`apply`, which went from ``gates`` to :attr:`gates`: its
+        events uncounted, ``gates`` applied again (for a plant whose step failed after it
+        counted)."""
+        n_on = self.n_on
+        n_com = self.n_com
+        for on, up, low in _EDGES[gates, self.gates]:
+            n_on[on] -= 1
+            n_com[up] -= 1
+            n_com[low] -= 1
+        self.gates = gates
+
 
 # -- Three-level NPC legs ---------------------------------------------------------------
 # A 3L-NPC leg has four switches S1..S4 in series from P to N (S1 outermost at P, S4

@@ -173,6 +173,8 @@ class VsiRl(CountedSwitches):
         self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
         if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
             self._dead, self._float = _NO_DEAD, (False, False, False)   # switched off mid-way
+        elif max(getattr(self, "_dead", _NO_DEAD)) > self.t_dead:   # shortened mid-way
+            self._dead = tuple(min(d, self.t_dead) for d in self._dead)
         self._invalidate()
 
     def reset(self):
@@ -221,7 +223,11 @@ class VsiRl(CountedSwitches):
         e = self._e
         g = self._g
         if self.t_dead > 0.0 and (gates != prev or self._dead != _NO_DEAD):
-            self._step_dead(gates, prev, h, (van, vbn, vcn))
+            try:   # the state is written at its end: a failure leaves it, and the counters, as they were
+                self._step_dead(gates, prev, h, (van, vbn, vcn))
+            except BaseException:
+                sw.undo(prev)
+                raise
             return
         self.ia = self.ia * e + van * g
         self.ib = self.ib * e + vbn * g

@@ -357,3 +357,79 @@ def test_the_two_references_agree_for_a_round_rotor():
         a = _reference(seq, h, td, w0, locked)
         b = _reference(seq, h, td, w0, locked, legs=round_rotor.legs, rhs=round_rotor.rhs)
         assert np.max(np.abs(a - b)) < 1e-10
+
+
+@pytest.mark.parametrize("seed, td, w0", [(1, 20e-6, 0.0), (2, 20e-6, -100.0), (3, 3e-6, 0.0), (4, 50e-6, 300.0)])
+def test_without_a_magnet_the_drive_plant_is_the_rl_plant(seed, td, w0):
+    """``psi_pm = 0``, ``Ld = Lq``: no back-EMF, so the drive plant (RK4, floating legs
+    solved per stage) must follow the exact RL plant (closed form) under dead time; the
+    speed, locked or not, then does not matter. Random gates every 10 us step, some held.
+    This caught a floating leg whose conducting neighbours sit on one rail: its solved
+    voltage is that rail to round-off, and it went back and forth between floating and
+    that rail's diode until the event guard raised."""
+    from plants.vsi_rl import VsiRl
+
+    seq = _random(seed, 150)
+    m = Pmsm(Vdc=520.0, Rs=10.0, Ld=10e-3, Lq=10e-3, psi_pm=0.0, speed_locked=True, omega_m0=w0,
+             theta_e0=1.0 + seed, t_dead=td, h_int=1.25e-6)
+    r = VsiRl(Vdc=520.0, R=10.0, L=10e-3, t_dead=td)
+    err = peak = 0.0
+    for g in seq:
+        m.step(g, 0.0, 10e-6)
+        r.step(g, 10e-6)
+        err = max(err, max(abs(a - b) for a, b in zip(m.phase_currents(), (r.ia, r.ib, r.ic))))
+        peak = max(peak, abs(r.ia), abs(r.ib), abs(r.ic))
+    assert peak > 1.0 and err < 1e-9, (peak, err)
+
+
+def test_from_rest_at_standstill_every_edge_steps():
+    """A machine at rest (no back-EMF) and zero currents: legs switched in every pattern at
+    every rotor angle (39 of 100 angles raised before the fix above)."""
+    for k in range(100):
+        for first, second in (((1, 1, 1), (0, 0, 1)), ((1, 1, 1), (1, 0, 1)), ((0, 0, 0), (1, 1, 1))):
+            m = Pmsm(t_dead=1e-6, theta_e0=2 * math.pi * k / 100)
+            m.step(first, 0.0, 1e-5)
+            m.step(second, 0.0, 1e-5)
+            assert all(math.isfinite(i) for i in m.phase_currents())
+            assert m._dead == (0.0, 0.0, 0.0) and m._mode == (0, 0, 0)   # over: every leg as commanded
+
+
+def test_a_failed_step_leaves_the_state_and_the_counters(monkeypatch):
+    """A step with dead time that raises (here inside the dead-time path; for the RL plant
+    the event guard at 0 events) leaves state, gates and counters as they were."""
+    from plants.vsi_rl import VsiRl
+    import plants.vsi_rl as vsi
+
+    def fail(*args):
+        raise RuntimeError("dead time: more than 24 events in one step")
+
+    m = Pmsm(t_dead=2e-6, omega_m0=200.0)
+    m.step((1, 0, 0), 0.0, 12.5e-6)
+    m.step((1, 0, 0), 0.0, 12.5e-6)
+    before = (m.id, m.iq, m.omega_m, m.theta_e, m.gates, list(m.n_on), list(m.n_com), m._dead, m._mode)
+    monkeypatch.setattr(Pmsm, "_settle", fail)
+    with pytest.raises(RuntimeError):
+        m.step((1, 1, 0), 0.0, 12.5e-6)
+    assert (m.id, m.iq, m.omega_m, m.theta_e, m.gates, list(m.n_on), list(m.n_com), m._dead, m._mode) == before
+    r = VsiRl(t_dead=2e-6)
+    r.step((1, 0, 0), 25e-6)
+    r.step((1, 0, 0), 25e-6)
+    before = (r.ia, r.ib, r.ic, r.gates, list(r.n_on), list(r.n_com), r._dead)
+    monkeypatch.setattr(vsi, "_MAX_EVENTS", 0)
+    with pytest.raises(RuntimeError):
+        r.step((1, 1, 0), 25e-6)
+    assert (r.ia, r.ib, r.ic, r.gates, list(r.n_on), list(r.n_com), r._dead) == before
+
+
+def test_a_dead_time_shortened_mid_way_applies_at_once():
+    from plants.vsi_rl import VsiRl
+
+    for plant, step in ((Pmsm(t_dead=50e-6, omega_m0=100.0), lambda p, g: p.step(g, 0.0, 10e-6)),
+                        (VsiRl(t_dead=50e-6), lambda p, g: p.step(g, 10e-6))):
+        step(plant, (1, 1, 0))
+        assert max(plant._dead) == pytest.approx(40e-6)
+        plant.t_dead = 1e-6
+        plant.validate()
+        assert max(plant._dead) == 1e-6
+        step(plant, (1, 1, 0))
+        assert plant._dead == (0.0, 0.0, 0.0)
