@@ -710,17 +710,8 @@ class Pmsm(CountedSwitches):
                         mode[x], ended = _ON, True
             if hit is not None or ended:   # a leg's voltage jumped: the floating ones move
                 self._settle(state, th, gates, mode, tlj)
-        i_d, i_q, w, dth = state
-        self.id, self.iq = i_d, i_q
-        if not self.speed_locked:
-            self.omega_m = w
-        t = (th0 + dth) % _TWO_PI
-        self.theta_e = 0.0 if t >= _TWO_PI else t
-        ideal = self._vtab[gates][:3]
-        self.van, self.vbn, self.vcn = (a / h for a in area)
-        self.dead_an += ideal[0] * h - area[0]
-        self.dead_bn += ideal[1] * h - area[1]
-        self.dead_cn += ideal[2] * h - area[2]
+        self._write_state(state, th0)
+        self._write_outputs(gates, area, h, h)
         self._dead, self._mode = tuple(dead), tuple(mode)
         self._fresh = False
 
@@ -728,21 +719,31 @@ class Pmsm(CountedSwitches):
         """The step's last ``h - t`` with every leg as commanded (the dead times over), on
         the ideal path (sub-steps of at most ``h_int`` over that rest); the outputs over the
         whole step from ``area``, the integral of the phase voltages until ``t``."""
+        self._write_state(state, th0)
+        rest = h - t
+        n = max(1, math.ceil(rest / self.h_int * (1.0 - 1e-12)))
+        self._ideal(gates, tlj, rest, n, rest / n)
+        self._write_outputs(gates, area, t, h)
+        self._dead, self._mode = _NO_DEAD, _ALL_ON
+
+    def _write_state(self, state, th0):
+        """``state = (i_d, i_q, omega_m, angle since th0)`` into the plant (angle wrapped)."""
         i_d, i_q, w, dth = state
         self.id, self.iq = i_d, i_q
         if not self.speed_locked:
             self.omega_m = w
         th = (th0 + dth) % _TWO_PI
         self.theta_e = 0.0 if th >= _TWO_PI else th
-        rest = h - t
-        n = max(1, math.ceil(rest / self.h_int * (1.0 - 1e-12)))
-        self._ideal(gates, tlj, rest, n, rest / n)
+
+    def _write_outputs(self, gates, area, t, h):
+        """The mean phase voltages over the step of ``h``: ``area`` (their integral) until
+        ``t``, the commanded gates' voltages after it; and what the dead time took."""
         ideal = self._vtab[gates][:3]
+        rest = h - t
         self.van, self.vbn, self.vcn = ((a + v * rest) / h for a, v in zip(area, ideal))
         self.dead_an += ideal[0] * t - area[0]
         self.dead_bn += ideal[1] * t - area[1]
         self.dead_cn += ideal[2] * t - area[2]
-        self._dead, self._mode = _NO_DEAD, _ALL_ON
 
     def _project(self, state, th, mode):
         """Floating currents back to exactly zero (RK4 keeps them there to its own order)."""
