@@ -374,9 +374,10 @@ _SHARED: dict | None = None   # inside shared_cluster(): worker count -> (client
 
 @contextlib.contextmanager
 def shared_cluster():
-    """Inside this block, the local sweeps with the same worker count share one Dask cluster,
-    started by the first and closed at the block's end, so stages that follow each other
-    (``cosim reproduce``'s cases and follow-ups) pay its start once. Nested blocks share
+    """Inside this block, local sweeps share the Dask clusters started by the first that
+    needed them (a sweep runs on a kept cluster with at least as many workers as it wants,
+    else starts one), all closed at the block's end, so stages that follow each other
+    (``cosim reproduce``'s cases and follow-ups) pay the start once. Nested blocks share
     the outermost one's."""
     global _SHARED
     if _SHARED is not None:
@@ -649,13 +650,16 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
                              f"{_cores()} core(s))")
         priority = {p.id: int(_cost(*checked[p.id]) * p.weight) for p in todo}
         shared = _SHARED is not None and not scheduler
-        fresh = not shared or n not in _SHARED
+        # a kept cluster with at least n workers serves (the others idle), so a follow-up
+        # stage with fewer points does not start a second one
+        kept = min((k for k in _SHARED if k >= n), default=None) if shared else None
+        fresh = kept is None
         if fresh:
             client, cluster = _client(n, scheduler)
             if shared:
                 _SHARED[n] = (client, cluster)
         else:
-            client, cluster = _SHARED[n]
+            client, cluster = _SHARED[kept]
         try:
             (out / "points").mkdir(parents=True, exist_ok=True)  # only now: the sweep can start
             for line in ([title] if title else []) + again + notes:

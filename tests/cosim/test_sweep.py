@@ -229,9 +229,10 @@ def test_a_sweep_draws_each_figure_against_the_swept_axis(tmp_path, capsys):
 
 
 def test_stages_in_a_shared_cluster_start_it_once_and_its_runs_fork(tmp_path, monkeypatch):
-    """Inside shared_cluster() two sweeps run on one local cluster, closed at the block's
-    end; its workers are no daemons, so each run's master is a fork of the worker's fork
-    server (started by the first run), not a new interpreter."""
+    """Inside shared_cluster() three sweeps run on one local cluster, closed at the block's
+    end: the first starts it with 2 workers, the others want 1 and run on it; its workers
+    are no daemons, so each run's master is a fork of the worker's fork server (started by
+    the first run), not a new interpreter."""
     made = []
     real = sweep._client
 
@@ -242,12 +243,14 @@ def test_stages_in_a_shared_cluster_start_it_once_and_its_runs_fork(tmp_path, mo
     monkeypatch.setattr(sweep, "_client", counting)
     ps = sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4", "stop_time=0.01"])
     with sweep.shared_cluster():
-        a = sweep.run_points(ps, tmp_path / "a", workers=1, progress=False, sweep_plot=False)
+        a = sweep.run_points(ps, tmp_path / "a", workers=2, progress=False, sweep_plot=False)
         b = sweep.run_points(ps, tmp_path / "b", workers=1, progress=False, sweep_plot=False)
+        c = sweep.run_points(ps[:1], tmp_path / "c", progress=False, sweep_plot=False)
         client, cluster = made[0]
         modes = client.run(lambda: (__import__("cosim.engine.supervise").engine.supervise._can_forkserver(),
                                     __import__("cosim.engine.supervise").engine.supervise._FORKSERVER is not None))
-    assert len(made) == 1 and list(modes.values()) == [(True, True)]
-    assert [r["status"] for r in a + b] == ["ok"] * 4
+    assert len(made) == 1 and len(modes) == 2                  # the 2-worker cluster served all three
+    assert all(can for can, _ in modes.values()) and any(up for _, up in modes.values())
+    assert [r["status"] for r in a + b + c] == ["ok"] * 5
     assert a[0]["es_rms_A"] == b[0]["es_rms_A"]
     assert client.status == "closed" and cluster.status.name == "closed"
