@@ -214,17 +214,18 @@ def sweep(config: str, grid: dict | None = None, zip: dict | None = None, out=No
 
 
 def compare(scenario: str, plant: str, map_file: str, out=None, *, start: dict | None = None, sets=(),
-            plots: bool = True, junit=None, **variables) -> dict:
+            plots: bool = True, junit=None, criteria=None, **variables) -> dict:
     """``cosim compare``: the scenario with our plant and with ``plant`` in its place
     (through ``map_file``); returns the comparison written to ``out`` (default
     ``runs/compare-SCENARIO``): ``verdict`` (``"pass"`` or ``"fail"``) and ``why``, one
     verdict per criterion under ``criteria``, figures and differences. ``junit``: also
-    write a JUnit XML report there."""
+    write a JUnit XML report there; ``criteria``: a file whose ``[criteria]`` replace the
+    map's."""
     from cosim import experiment
 
     out = Path(out) if out is not None else Path("runs") / f"compare-{scenario}"
     return experiment.compare(scenario, plant, map_file, out, _sets(variables, start, sets), plots=plots,
-                              junit=junit)
+                              junit=junit, criteria=criteria)
 
 
 def show(config: str = "vsi-rl-fcs", *, start: dict | None = None, sets=(), **variables) -> str:

@@ -342,7 +342,8 @@ def cmd_compare(args) -> int:
     out = out_folder(args.out or str(Path("runs") / f"compare-{name}"))
     junit = out_file(args.junit, "--junit") if args.junit is not None else None
     r = experiment.compare(args.config, args.plant, args.map, out, args.set,
-                           plots=not args.no_plots, progress=Progress(name), junit=junit)
+                           plots=not args.no_plots, progress=Progress(name), junit=junit,
+                           criteria=args.criteria)
     w = max([len(f["figure"]) for f in r["figures"]] + [6])
     print(f"{'figure':{w}s}  {'ours':>12s}  {'theirs':>12s}")
     for f in r["figures"]:
@@ -351,14 +352,16 @@ def cmd_compare(args) -> int:
     wa, wb = r["wall_s"]
     if wa is not None and wb is not None:
         print(f"wall time: ours {wa:.2f} s, theirs {wb:.2f} s")
-    print("largest trajectory differences (theirs in our units):")
+    n = len(r["differences"])
+    print(f"largest trajectory differences (theirs in our units, over the whole run, the largest "
+          f"relative to our peak first{f'; 8 of {n}, all in compare.md' if n > 8 else ''}):")
     for d in r["differences"][:8]:
         print(f"  {d['ours']} vs {d['theirs']}: max {d['max_abs']:.3g} at {d['at_s']:.6g} s, "
               f"RMS {d['rms']:.3g}, {d['rows_differing']} rows differ")
     for n in r["notes"]:
         print(f"note: {n}")
     print("criteria" + ("" if r["criteria_given"] else
-                        " (none in the map: every figure within 5 % of ours)") + ":")
+                        " (none given: every figure within 5 % of ours)") + ":")
     wc = max([len(v["criterion"]) for v in r["criteria"]] + [9])
     for v in r["criteria"]:
         print(f"  {v['criterion']:{wc}s}  {criteria.describe(v)}")
@@ -530,6 +533,8 @@ def parser() -> argparse.ArgumentParser:
                    help="how its variables correspond to ours (see cosim.interop.compare)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--out", help="results folder (default runs/compare-NAME)")
+    p.add_argument("--criteria", metavar="FILE.toml",
+                   help="acceptance criteria from this file's [criteria] table, in place of the map's")
     p.add_argument("--junit", metavar="FILE.xml",
                    help="also write the verdicts as a JUnit XML report (a test case per criterion)")
     p.add_argument("--no-plots", action="store_true")

@@ -159,10 +159,11 @@ def export_ssp(cfg: Config, out, fmu_dir: Path | None = None, on_build=None) -> 
 
 
 def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str] | None = None,
-            plots: bool = True, progress=None, junit=None) -> dict:
+            plots: bool = True, progress=None, junit=None, criteria=None) -> dict:
     """Run ``scenario`` with our plant and with ``plant`` in its place (through ``map_file``);
     write and return the comparison with its verdicts (:mod:`cosim.interop.compare`; also
-    as a JUnit XML report to ``junit``, if given). Their run failing is a verdict (``fail``,
+    as a JUnit XML report to ``junit``, if given; ``criteria``: a file whose ``[criteria]``
+    replace the map's). Their run failing is a verdict (``fail``,
     the report written); ours failing raises, as :func:`run` does."""
     from cosim.interop import compare as cmp
 
@@ -172,13 +173,13 @@ def compare(scenario: str, plant: str, map_file: str, out: Path, sets: list[str]
         junit = Path(junit)
         if junit.is_dir():
             raise ConfigError(f"{junit} is a folder; expected the JUnit XML file to write", key="--junit")
-        if junit.resolve() in {p.resolve() for p in written + [Path(map_file)]}:
+        if junit.resolve() in {p.resolve() for p in written + [Path(map_file)] + ([Path(criteria)] if criteria else [])}:
             raise ConfigError(f"{junit} is one of the comparison's own files; expected another name",
                               key="--junit")
     for stale in written + ([junit] if junit is not None else []):   # never an old verdict as new
         if stale.is_file():
             stale.unlink()
-    pm = cmp.load_map(map_file)
+    pm = cmp.load_map(map_file, criteria)
     ours_cfg = load(scenario, sets)
     plant_path, theirs_md = cmp.their_plant(pm, ours_cfg, plant)
     mds = prepare(ours_cfg)

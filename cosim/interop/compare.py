@@ -88,20 +88,36 @@ class PlantMap:
     criteria: crit.Criteria = field(default_factory=lambda: crit.parse(None, ""))
 
 
-def load_map(path) -> PlantMap:
-    """Read and check the map file's form (names are checked against the FMU later)."""
+def _read_toml(path, what: str, option: str) -> dict:
     file = str(path)
     try:
-        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ConfigError("map file not found", file) from None
+        raise ConfigError(f"{what} not found", file) from None
     except IsADirectoryError:
-        raise ConfigError("is a folder; expected a map file (TOML)", file, "--map") from None
+        raise ConfigError(f"is a folder; expected a {what} (TOML)", file, option) from None
     except UnicodeDecodeError as e:
         raise ConfigError(f"not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start}); "
-                          "expected a map file (TOML)", file, "--map") from None
+                          f"expected a {what} (TOML)", file, option) from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"TOML syntax error: {e}", file) from None
+
+
+def load_criteria(path) -> crit.Criteria:
+    """The ``[criteria]`` table of a file of its own (``--criteria``: the acceptance criteria
+    kept beside a map someone else wrote), in place of the map's."""
+    raw = _read_toml(path, "criteria file", "--criteria")
+    config.known_keys(raw, ("criteria",), str(path))
+    if "criteria" not in raw:
+        raise ConfigError("expected a [criteria] table, as in a map file", str(path), "criteria")
+    return crit.parse(raw["criteria"], str(path))
+
+
+def load_map(path, criteria=None) -> PlantMap:
+    """Read and check the map file's form (names are checked against the FMU later); with
+    ``criteria`` (a file), its ``[criteria]`` replace the map's."""
+    file = str(path)
+    raw = _read_toml(path, "map file", "--map")
     config.known_keys(raw, _KNOWN_MAP, file)
     m = PlantMap(file=file, instance=raw.get("instance", "plant"))
     if not isinstance(m.instance, str):
@@ -130,7 +146,7 @@ def load_map(path) -> PlantMap:
     if not isinstance(start, dict):
         raise ConfigError("expected a table of \"their name\" = value", file, "start")
     m.start = dict(start)
-    m.criteria = crit.parse(raw.get("criteria"), file)
+    m.criteria = crit.parse(raw.get("criteria"), file) if criteria is None else load_criteria(criteria)
     return m
 
 
@@ -272,6 +288,9 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path,
         else:
             start[e.theirs] = e.to_theirs(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
     start.update(pm.start)
+    if pm.start:
+        notes.append("their start values from the map's [start]: "
+                     + ", ".join(f"{k} = {v!r}" for k, v in pm.start.items()))
     spec["start"] = start
     conns = []
     for c in cfg.get("connections", []):
@@ -415,21 +434,22 @@ def check_signals(pm: PlantMap, ours_cfg, mds: dict) -> None:
     from cosim.engine.fmi import variable_map
 
     recorded = None if ours_cfg.record is None else {".".join(r) for r in ours_cfg.record}
+    file = pm.criteria.file or pm.file
     for c in pm.criteria.signals:
         inst, _, var = c.signal.partition(".")
         key = f'criteria.signals."{c.signal}"'
         if inst not in mds:
             raise ConfigError(f"the scenario has no instance {inst!r}; instances: {', '.join(mds)}",
-                              pm.file, key)
+                              file, key)
         names = variable_map(mds[inst])
         if var not in names:
             near = config.near_names(var, names)
             raise ConfigError(f"our {inst!r} has no variable {var!r}"
                               + (f" (similar: {', '.join(near)})" if near else
                                  f"; its variables: {', '.join(list(names)[:12])}"
-                                 + ("..." if len(names) > 12 else "")), pm.file, key)
+                                 + ("..." if len(names) > 12 else "")), file, key)
         if recorded is not None and c.signal not in recorded:
-            raise ConfigError(f"{c.signal} is not recorded by the scenario ([record] variables)", pm.file, key)
+            raise ConfigError(f"{c.signal} is not recorded by the scenario ([record] variables)", file, key)
 
 
 def their_plant(pm: PlantMap, ours_cfg, plant: str):
@@ -468,7 +488,7 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
     diffs = _differences(ca, da, cb, db, pairs)
     fig_a, fig_b = a.get("metrics", {}), b.get("metrics", {})
     criteria = pm.criteria
-    crit.check_names(criteria, pm.file, fig_a, fig_a.get("metric_errors") or {}, ca)
+    crit.check_names(criteria, criteria.file or pm.file, fig_a, fig_a.get("metric_errors") or {}, ca)
 
     needs = None
 
@@ -511,7 +531,8 @@ def report(out: Path, ours_cfg, a: dict, b: dict, pm: PlantMap, plant_path: Path
     result = {"verdict": verdict, "why": why,
               "scenario": ours_cfg.scenario or ours_cfg.file, "plant": str(plant_path),
               "map": pm.file, "instance": pm.instance,
-              "criteria_given": criteria.given, "criteria": verdicts,
+              "criteria_given": criteria.given, "criteria_file": criteria.file if criteria.given else None,
+              "criteria": verdicts,
               "status": [a["status"], b["status"]],
               "wall_s": [a.get("wall_s"), b.get("wall_s")], "figures": figures,
               "differences": diffs, "notes": notes + [f"note (their run): {n}" for n in b.get("notices", [])]}
@@ -573,8 +594,8 @@ def _write_md(path: Path, r: dict) -> None:
     lines = [f"# {r['scenario']}: our {r['instance']} vs {r['plant']}", "",
              f"**Verdict: {r['verdict'].upper()}** ({n[crit.PASS]} passed, {n[crit.FAIL]} failed, "
              f"{n[crit.NOT_COMPARED]} not compared; "
-             + ("criteria from the map" if r["criteria_given"] else
-                f"no [criteria] in the map: every figure within {crit.DEFAULT_REL:.0%} of ours")
+             + (f"criteria from {r['criteria_file']}" if r["criteria_given"] else
+                f"no [criteria] given: every figure within {crit.DEFAULT_REL:.0%} of ours")
              + ")", ""]
     lines += [f"- {w}" for w in r["why"]] + ([""] if r["why"] else [])
     lines += ["| criterion | verdict | detail |", "|---|---|---|"]
@@ -587,7 +608,8 @@ def _write_md(path: Path, r: dict) -> None:
         lines.append(f"| {f['figure']} | {f['ours']:.6g} | "
                      f"{'' if f['theirs'] is None else format(f['theirs'], '.6g')} | "
                      f"{'' if d is None else format(d, '.3g')} |")
-    lines += ["", "## Largest trajectory differences (theirs in our units)", "",
+    lines += ["", "## Largest trajectory differences (theirs in our units, over the whole run, the largest "
+              "relative to our peak first)", "",
               "| ours | theirs | max abs | at (s) | RMS | max / our peak | rows differing |",
               "|---|---|---|---|---|---|---|"]
     for d in r["differences"][:15]:

@@ -82,7 +82,8 @@ class Criteria:
     default: FigureCriterion | None
     figures: dict             # figure name -> FigureCriterion
     signals: list             # SignalCriterion
-    given: bool               # the map has [criteria]
+    given: bool               # a [criteria] table was given
+    file: str = ""            # where it was
 
 
 def _float(v):
@@ -149,7 +150,7 @@ def parse(raw, file: str) -> Criteria:
     """The ``[criteria]`` table of a map file (``raw``: None when absent); a ConfigError
     naming ``file`` and the key for anything else than the form above."""
     if raw is None:
-        return Criteria(FigureCriterion(rel=DEFAULT_REL, explicit=False), {}, [], False)
+        return Criteria(FigureCriterion(rel=DEFAULT_REL, explicit=False), {}, [], False, file)
     if not isinstance(raw, dict):
         raise ConfigError("expected a table ([criteria])", file, "criteria")
     known_keys(raw, _KNOWN, file, "criteria")
@@ -186,7 +187,7 @@ def parse(raw, file: str) -> Criteria:
             if measure in v:
                 signals.append(SignalCriterion(name, measure, _nonneg(v[measure], file, f"{key}.{measure}"),
                                                window, float(shift)))
-    return Criteria(default, figures, signals, True)
+    return Criteria(default, figures, signals, True, file)
 
 
 def _quoted(name) -> str:

@@ -179,3 +179,26 @@ def test_a_bad_criterion_is_bad_input_naming_the_map_and_key(tmp_path, built, ca
     assert f"map.toml: {key}:" in err, err
     if "thd_h5O" in criteria:
         assert "similar: thd_h50_pct" in err
+
+
+@needs_gcc
+def test_criteria_from_a_file_of_their_own(tmp_path, native, capsys):
+    """``--criteria FILE``: the acceptance criteria kept beside a map someone else wrote, in
+    place of the map's (here the map has none); its errors name that file."""
+    (tmp_path / "map.toml").write_text(MAP)
+    (tmp_path / "accept.toml").write_text(GATE[len(MAP):])
+    out = tmp_path / "cmp"
+    base = ["compare", "vsi-rl-fcs", "--plant", str(native["r110"]), "--map", str(tmp_path / "map.toml"),
+            "--out", str(out), "--no-plots", "--criteria"]
+    assert main(base + [str(tmp_path / "accept.toml")]) == 1
+    r = json.loads((out / "compare.json").read_text())
+    assert {v["criterion"] for v in r["criteria"] if v["verdict"] == "fail"} == {
+        "figure i1_A", "signal plant.ia max", "signal plant.ia rms"}
+    assert r["criteria_file"] == str(tmp_path / "accept.toml")
+    capsys.readouterr()
+    (tmp_path / "typo.toml").write_text('[criteria.signals]\n"plant.iz" = { max = 1 }\n')
+    assert main(base + [str(tmp_path / "typo.toml")]) == 2
+    assert f"{tmp_path / 'typo.toml'}: criteria.signals.\"plant.iz\"" in capsys.readouterr().err
+    (tmp_path / "bare.toml").write_text("[figures]\nthd_h50_pct = { rel = 0.1 }\n")
+    assert main(base + [str(tmp_path / "bare.toml")]) == 2
+    assert "unknown key; expected criteria" in capsys.readouterr().err
