@@ -71,3 +71,26 @@ def test_spectra_are_bars_at_the_bins(tmp_path, caught):
     fifth = [p for p in bars if abs(p.get_x() + p.get_width() / 2 - 5.0) < 1e-9]
     assert fifth and fifth[0].get_height() == pytest.approx(5.0, rel=1e-3)   # 5 % at order 5
     assert "% of 1 V" in ax.get_ylabel()
+
+
+def test_the_rate_of_a_cumulative_signal_beside_the_current(tmp_path, caught):
+    """``rates.png``: a cumulative signal whose rate is a square wave against the current's
+    sign (the dead time's lost volt-seconds), its rate drawn with the fundamental's peak
+    4/pi of the square wave's height; nothing when the signal does not change."""
+    f1, dt = 50.0, 25e-6
+    t = np.arange(0, 0.1 + dt / 2, dt)
+    ia = 10 * np.sin(2 * np.pi * f1 * t)
+    height = 3.0
+    lost = np.concatenate([[0.0], np.cumsum(height * np.sign(ia[1:]) * dt)])
+    spec = {"f1": f1, "periods": 2, "current": "p.ia", "rate_fundamentals": {"dead_an1_V": "p.dead_an"}}
+    cols = ["time", "p.ia", "p.dead_an"]
+    drawn = plots.draw(tmp_path, spec, cols, np.column_stack([t, ia, lost]), units={"p.dead_an": "V.s", "p.ia": "A"})
+    assert "rates.png" in [p.name for p in drawn]
+    ax = caught["rates.png"].axes[0]
+    labels = ax.get_legend().get_texts()
+    peak = float(labels[1].get_text().split("(")[1].split(" ")[0])
+    assert peak == pytest.approx(4 / np.pi * height, rel=2e-3)     # a sampled square wave
+    assert ax.get_ylabel() == "d/dt p.dead_an [V]"
+    caught.clear()
+    drawn = plots.draw(tmp_path, spec, cols, np.column_stack([t, ia, 0 * lost]))
+    assert "rates.png" not in [p.name for p in drawn] and "rates.png" not in caught
