@@ -341,6 +341,8 @@ def cmd_compare(args) -> int:
     name = Path(args.config).stem
     out = out_folder(args.out or str(Path("runs") / f"compare-{name}"))
     junit = out_file(args.junit, "--junit") if args.junit is not None else None
+    if args.criteria is not None and not args.criteria.strip():
+        raise ConfigError("expected a criteria file (TOML), got an empty name", key="--criteria")
     r = experiment.compare(args.config, args.plant, args.map, out, args.set,
                            plots=not args.no_plots, progress=Progress(name), junit=junit,
                            criteria=args.criteria)
@@ -354,13 +356,13 @@ def cmd_compare(args) -> int:
         print(f"wall time: ours {wa:.2f} s, theirs {wb:.2f} s")
     n = len(r["differences"])
     print(f"largest trajectory differences (theirs in our units, over the whole run, the largest "
-          f"relative to our peak first{f'; 8 of {n}, all in compare.md' if n > 8 else ''}):")
+          f"relative to our peak first{f'; 8 of {n}, 15 in compare.md, all in compare.json' if n > 8 else ''}):")
     for d in r["differences"][:8]:
         print(f"  {d['ours']} vs {d['theirs']}: max {d['max_abs']:.3g} at {d['at_s']:.6g} s, "
               f"RMS {d['rms']:.3g}, {d['rows_differing']} rows differ")
     for n in r["notes"]:
         print(f"note: {n}")
-    print("criteria" + ("" if r["criteria_given"] else
+    print("criteria" + (f" (from {r['criteria_file']})" if r["criteria_given"] else
                         " (none given: every figure within 5 % of ours)") + ":")
     wc = max([len(v["criterion"]) for v in r["criteria"]] + [9])
     for v in r["criteria"]:

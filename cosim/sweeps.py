@@ -375,10 +375,10 @@ _SHARED: dict | None = None   # inside shared_cluster(): worker count -> (client
 @contextlib.contextmanager
 def shared_cluster():
     """Inside this block, local sweeps share the Dask clusters started by the first that
-    needed them (a sweep runs on a kept cluster with at least as many workers as it wants,
-    else starts one), all closed at the block's end, so stages that follow each other
-    (``cosim reproduce``'s cases and follow-ups) pay the start once. Nested blocks share
-    the outermost one's."""
+    needed them (a sweep runs on a kept cluster with as many workers as it wants, or on a
+    larger one when it has no more points than that, else starts one), all closed at the
+    block's end, so stages that follow each other (``cosim reproduce``'s cases and
+    follow-ups) pay the start once. Nested blocks share the outermost one's."""
     global _SHARED
     if _SHARED is not None:
         yield
@@ -650,9 +650,10 @@ def run_points(points: list[Point], out: Path, workers: int | None = None,
                              f"{_cores()} core(s))")
         priority = {p.id: int(_cost(*checked[p.id]) * p.weight) for p in todo}
         shared = _SHARED is not None and not scheduler
-        # a kept cluster with at least n workers serves (the others idle), so a follow-up
-        # stage with fewer points does not start a second one
-        kept = min((k for k in _SHARED if k >= n), default=None) if shared else None
+        # a kept cluster with n workers serves, or a larger one when this stage has no more
+        # than n points (so no more than n run at once: --workers stays a limit)
+        kept = (n if n in _SHARED else min((k for k in _SHARED if k > n and len(todo) <= n), default=None)) \
+            if shared else None
         fresh = kept is None
         if fresh:
             client, cluster = _client(n, scheduler)

@@ -144,7 +144,7 @@ import math
 
 from plants.frames import clarke_amplitude, inverse_clarke_amplitude, inverse_park
 from plants.params import ParameterError, check_range, check_whole
-from plants.switching import CountedSwitches, TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages
+from plants.switching import CountedSwitches, TWO_LEVEL_STATES, TwoLevelSwitchCounter, phase_voltages, shortened
 
 _TWO_PI = 2.0 * math.pi
 _R3 = 0.5 * math.sqrt(3.0)
@@ -157,6 +157,7 @@ _ALL_ON = (_ON, _ON, _ON)
 _MAX_EVENTS = 24
 _XTOL = 1e-15   # s: event times are located to this on the sub-step's RK4 solution
 _VTOL = 1e-9    # of Vdc: a floating leg this close to a rail is on it, not past it (round-off)
+_ITOL = 1e-12   # A: a diode current this far on the wrong side is round-off, not a reversal
 
 
 def _wrap(theta):
@@ -274,10 +275,11 @@ class Pmsm(CountedSwitches):
         self.B = check_range("B", self.B, 0.0, unit="N m s/rad")
         self.h_int = check_range("h_int", self.h_int, 0.0, lo_open=True, unit="s")
         self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
-        if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
-            self._dead, self._mode = _NO_DEAD, _ALL_ON   # switched off mid-way
-        elif max(getattr(self, "_dead", _NO_DEAD)) > self.t_dead:   # shortened mid-way
-            self._dead = tuple(min(d, self.t_dead) for d in self._dead)
+        self._dead = shortened(getattr(self, "_dead", _NO_DEAD), getattr(self, "_t_dead_set", 0.0),
+                               self.t_dead)
+        self._mode = tuple(_ON if d == 0.0 else md      # a leg whose dead time is over is on
+                           for d, md in zip(self._dead, getattr(self, "_mode", _ALL_ON)))
+        self._t_dead_set = self.t_dead
         if self.speed_locked not in (True, False):  # also accepts 0/1 and numpy bools
             raise ParameterError("speed_locked", self.speed_locked, "{False, True}")
         self.speed_locked = bool(self.speed_locked)
@@ -614,9 +616,9 @@ class Pmsm(CountedSwitches):
         more than round-off: a floating leg whose conducting neighbours sit on one rail,
         with no back-EMF, is on that rail within a few ulp, and must stay floating)."""
         if mode[x] == _LO:
-            return -self._phase_current(x, state, th)
+            return -self._phase_current(x, state, th) - _ITOL
         if mode[x] == _HI:
-            return self._phase_current(x, state, th)
+            return self._phase_current(x, state, th) - _ITOL
         u = self._rates(state[0], state[1], state[2], th, mode, self._known(gates, mode), tlj)[3]
         return max(-u[x], u[x] - self.Vdc) - _VTOL * self.Vdc
 
@@ -657,8 +659,9 @@ class Pmsm(CountedSwitches):
                 return
             t_grid = h if k >= n else k * hs
             dt = t_grid - t
+            snap = 1e-15 * h   # a dead time ending within this of the grid ends on it
             for x in range(3):
-                if 0.0 < dead[x] < dt:
+                if 0.0 < dead[x] < dt - snap:
                     dt = dead[x]
             u = self._known(gates, mode)
             new, inc = self._piece(state, th0, dt, mode, u, tlj)

@@ -356,6 +356,16 @@ class ThreeLevelSwitchCounter:
         return new
 
 
+def shortened(left, was: float, now: float) -> tuple:
+    """The dead time ``left`` per leg after ``t_dead`` changed from ``was`` to ``now``
+    between steps: the time a leg has been off already counts, so a leg is off for the new
+    ``now`` in all (or at once on, if it has been off that long); a longer ``now`` applies
+    from the next edge. Shared by the two-level plants."""
+    if now >= was:
+        return tuple(left)
+    return tuple(max(0.0, d - (was - now)) if d > 0.0 else 0.0 for d in left)
+
+
 class CountedSwitches:
     """Mixin for plants that count their switches with a counter in ``self._sw``
     (e.g. :class:`TwoLevelSwitchCounter`): read-only ``gates``, ``n_on``, ``n_com``."""

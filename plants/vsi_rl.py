@@ -91,7 +91,7 @@ from __future__ import annotations
 import math
 
 from plants.params import check_range
-from plants.switching import CountedSwitches, TwoLevelSwitchCounter
+from plants.switching import CountedSwitches, TwoLevelSwitchCounter, shortened
 
 
 _NO_DEAD = (0.0, 0.0, 0.0)
@@ -171,10 +171,11 @@ class VsiRl(CountedSwitches):
         self.R = check_range("R", self.R, 0.0, unit="ohm")
         self.L = check_range("L", self.L, 0.0, lo_open=True, unit="H")
         self.t_dead = check_range("t_dead", self.t_dead, 0.0, 1e-3, unit="s")
-        if self.t_dead == 0.0 and getattr(self, "_dead", _NO_DEAD) != _NO_DEAD:
-            self._dead, self._float = _NO_DEAD, (False, False, False)   # switched off mid-way
-        elif max(getattr(self, "_dead", _NO_DEAD)) > self.t_dead:   # shortened mid-way
-            self._dead = tuple(min(d, self.t_dead) for d in self._dead)
+        self._dead = shortened(getattr(self, "_dead", _NO_DEAD), getattr(self, "_t_dead_set", 0.0),
+                               self.t_dead)
+        self._float = tuple(False if d == 0.0 else f    # a leg whose dead time is over is on
+                            for d, f in zip(self._dead, getattr(self, "_float", (False, False, False))))
+        self._t_dead_set = self.t_dead
         self._invalidate()
 
     def reset(self):

@@ -331,9 +331,10 @@ def _waveforms(out, spec, columns, data, title, units=None, events=None):
 def _rates(out, spec, columns, data, title, units=None):
     """``rates.png``: the mean rate per record step of each ``[metrics.rate_fundamentals]``
     signal (a cumulative one: the dead time's lost volt-seconds give the voltage error),
-    beside the figures' current, over the last two periods, with the rate's fundamental
-    (:func:`cosim.analysis.metrics.fundamental` over those periods) dashed. Drawn only
-    when a signal changes there: nothing (an empty list) otherwise."""
+    beside the figures' current, over the last two periods (about, as currents.png: the
+    record step need not divide them), with the rate's fundamental dashed: the figure's,
+    :func:`cosim.analysis.metrics.fundamental` over the figures' window. Drawn only when a
+    signal changes there: nothing (an empty list) otherwise."""
     col = {c: i for i, c in enumerate(columns)}
     names = [n for n in spec["rate_fundamentals"].values() if n in col]
     if spec["current"] not in col or not names or data.shape[0] < 4:
@@ -341,8 +342,8 @@ def _rates(out, spec, columns, data, title, units=None):
     t = data[:, 0]
     dt = m.sample_interval(t)
     f1 = spec["f1"]
-    try:   # a run too short for its window: currents.png says so already
-        w = m.steady_window(t, f1, min(2, spec["periods"]))
+    try:   # the figures' window (so the fundamental is the figure's); too short: currents.png says so
+        w = m.steady_window(t, f1, spec["periods"])
     except m.MetricError:
         return []
     if w.start < 1:
@@ -352,25 +353,30 @@ def _rates(out, spec, columns, data, title, units=None):
     if not names:
         return []
     units = units or {}
+    periods = min(2, spec["periods"])
+    shown = slice(max(0, (w.stop - w.start) - int(round(periods / (f1 * dt)))), None)   # of the window
     tw = t[w]
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.8 * len(names) + 0.8), sharex=True, squeeze=False)
     for ax, n in zip(axes[:, 0], names):
         r = rates[n]
         x1 = m.fundamental(r, dt, f1)
-        ax.step(tw * 1e3, r, where="pre", lw=0.8, color="C3", label=f"d/dt {n} (mean per record step)")
-        ax.plot(tw * 1e3, abs(x1) * np.cos(2 * np.pi * f1 * (tw - tw[0]) + np.angle(x1)), "--", color="C3",
-                lw=1.0, label=f"its fundamental ({abs(x1):.3g} peak)")
+        ts = tw[shown]
+        ax.step(ts * 1e3, r[shown], where="pre", lw=0.6, color="C3", alpha=0.5,
+                label=f"d/dt {n} (mean per record step)")
+        ax.plot(ts * 1e3, abs(x1) * np.cos(2 * np.pi * f1 * (ts - tw[0]) + np.angle(x1)), "--", color="k",
+                lw=1.6, zorder=3, label=f"its fundamental ({abs(x1):.3g} peak)")
         u = units.get(n, "")
         ax.set_ylabel(f"d/dt {n}" + (f" [{u[:-2]}]" if u.endswith(".s") else ""), fontsize=8)
         ax.grid(alpha=0.3)
         axi = ax.twinx()
-        axi.plot(tw * 1e3, data[w, col[spec["current"]]], lw=0.8, color="C0", label=spec["current"])
+        axi.plot(ts * 1e3, data[w, col[spec["current"]]][shown], lw=0.8, color="C0", label=spec["current"])
         axi.axhline(0.0, color="C0", lw=0.5, alpha=0.5)
         axi.set_ylabel(_unit_label([spec["current"]], units, spec["current"]), fontsize=8, color="C0")
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = axi.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, loc="upper left", bbox_to_anchor=(1.08, 1.0), fontsize=7, borderaxespad=0.0)
-    what = f"rates of {', '.join(names)} and {spec['current']}, last two periods"
+    what = (f"rates of {', '.join(names)} and {spec['current']}, last "
+            + ("period" if periods == 1 else f"{periods} periods") + f" (fundamental over {spec['periods']})")
     axes[0, 0].set_title(f"{title}: {what}" if title else what, fontsize=9)
     axes[-1, 0].set_xlabel("time (ms)")
     return [save(fig, out / "rates.png")]

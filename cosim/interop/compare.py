@@ -86,6 +86,7 @@ class PlantMap:
     entries: dict = field(default_factory=dict)     # our name -> Entry
     start: dict = field(default_factory=dict)       # their name -> value
     criteria: crit.Criteria = field(default_factory=lambda: crit.parse(None, ""))
+    criteria_note: str | None = None                 # where the criteria came from, if not the map
 
 
 def _read_toml(path, what: str, option: str) -> dict:
@@ -107,7 +108,7 @@ def load_criteria(path) -> crit.Criteria:
     """The ``[criteria]`` table of a file of its own (``--criteria``: the acceptance criteria
     kept beside a map someone else wrote), in place of the map's."""
     raw = _read_toml(path, "criteria file", "--criteria")
-    config.known_keys(raw, ("criteria",), str(path))
+    config.known_keys(raw, _KNOWN_MAP, str(path))   # another map's criteria serve too
     if "criteria" not in raw:
         raise ConfigError("expected a [criteria] table, as in a map file", str(path), "criteria")
     return crit.parse(raw["criteria"], str(path))
@@ -146,7 +147,12 @@ def load_map(path, criteria=None) -> PlantMap:
     if not isinstance(start, dict):
         raise ConfigError("expected a table of \"their name\" = value", file, "start")
     m.start = dict(start)
-    m.criteria = crit.parse(raw.get("criteria"), file) if criteria is None else load_criteria(criteria)
+    if criteria is None:
+        m.criteria = crit.parse(raw.get("criteria"), file)
+    else:
+        m.criteria = load_criteria(criteria)
+        m.criteria_note = (f"criteria from {criteria}; the map's own [criteria] not used"
+                           if "criteria" in raw else f"criteria from {criteria}")
     return m
 
 
@@ -288,6 +294,8 @@ def their_config(raw: dict, pm: PlantMap, plant_path: Path, base: Path,
         else:
             start[e.theirs] = e.to_theirs(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
     start.update(pm.start)
+    if pm.criteria_note:
+        notes.append(pm.criteria_note)
     if pm.start:
         notes.append("their start values from the map's [start]: "
                      + ", ".join(f"{k} = {v!r}" for k, v in pm.start.items()))

@@ -365,8 +365,8 @@ def write_junit(path, result: dict) -> None:
                        failures=str(failures), errors="0", skipped=str(skipped),
                        time=f"{sum(w or 0.0 for w in result['wall_s']):.3f}")
     props = ET.SubElement(suite, "properties")
-    for k in ("plant", "map", "instance", "verdict"):
-        ET.SubElement(props, "property", name=k, value=str(result[k]))
+    for k in ("plant", "map", "criteria_file", "instance", "verdict"):
+        ET.SubElement(props, "property", name=k, value=str(result.get(k)))
     suite.extend(cases)
     root = ET.Element("testsuites", name="cosim compare", tests=str(len(cases)),   # Jenkins' junit-10.xsd
                       failures=str(failures), errors="0", time=suite.get("time"))

@@ -230,7 +230,8 @@ def test_a_sweep_draws_each_figure_against_the_swept_axis(tmp_path, capsys):
 
 def test_stages_in_a_shared_cluster_start_it_once_and_its_runs_fork(tmp_path, monkeypatch):
     """Inside shared_cluster() three sweeps run on one local cluster, closed at the block's
-    end: the first starts it with 2 workers, the others want 1 and run on it; its workers
+    end: the first starts it with 2 workers, the others want 1 for 1 point and run on it
+    (more points than that would start a 1-worker cluster: --workers is a limit); its workers
     are no daemons, so each run's master is a fork of the worker's fork server (started by
     the first run), not a new interpreter."""
     made = []
@@ -244,13 +245,16 @@ def test_stages_in_a_shared_cluster_start_it_once_and_its_runs_fork(tmp_path, mo
     ps = sweep.grid_points("vsi-rl-fcs", ["Ts=1e-4,3e-4", "stop_time=0.01"])
     with sweep.shared_cluster():
         a = sweep.run_points(ps, tmp_path / "a", workers=2, progress=False, sweep_plot=False)
-        b = sweep.run_points(ps, tmp_path / "b", workers=1, progress=False, sweep_plot=False)
-        c = sweep.run_points(ps[:1], tmp_path / "c", progress=False, sweep_plot=False)
+        b = sweep.run_points(ps[:1], tmp_path / "b", workers=1, progress=False, sweep_plot=False)
+        c = sweep.run_points(ps[1:], tmp_path / "c", progress=False, sweep_plot=False)
         client, cluster = made[0]
+        assert len(made) == 1
+        d = sweep.run_points(ps, tmp_path / "d", workers=1, progress=False, sweep_plot=False)
+        assert len(made) == 2 and len(made[1][0].scheduler_info()["workers"]) == 1   # 2 points, 1 at a time
         modes = client.run(lambda: (__import__("cosim.engine.supervise").engine.supervise._can_forkserver(),
                                     __import__("cosim.engine.supervise").engine.supervise._FORKSERVER is not None))
-    assert len(made) == 1 and len(modes) == 2                  # the 2-worker cluster served all three
+    assert len(modes) == 2                  # the 2-worker cluster served the first three
     assert all(can for can, _ in modes.values()) and any(up for _, up in modes.values())
-    assert [r["status"] for r in a + b + c] == ["ok"] * 5
-    assert a[0]["es_rms_A"] == b[0]["es_rms_A"]
-    assert client.status == "closed" and cluster.status.name == "closed"
+    assert [r["status"] for r in a + b + c + d] == ["ok"] * 6
+    assert a[0]["es_rms_A"] == b[0]["es_rms_A"] and a[1]["es_rms_A"] == c[0]["es_rms_A"]
+    assert client.status == "closed" and cluster.status.name == "closed" and made[1][0].status == "closed"

@@ -422,14 +422,21 @@ def test_a_failed_step_leaves_the_state_and_the_counters(monkeypatch):
 
 
 def test_a_dead_time_shortened_mid_way_applies_at_once():
+    """The time a leg has been off counts: 10 us into a 50 us dead time, a new 15 us leaves
+    5 us; a new 1 us ends it at once (that leg is on again)."""
     from plants.vsi_rl import VsiRl
 
     for plant, step in ((Pmsm(t_dead=50e-6, omega_m0=100.0), lambda p, g: p.step(g, 0.0, 10e-6)),
                         (VsiRl(t_dead=50e-6), lambda p, g: p.step(g, 10e-6))):
         step(plant, (1, 1, 0))
         assert max(plant._dead) == pytest.approx(40e-6)
+        plant.t_dead = 15e-6
+        plant.validate()
+        assert max(plant._dead) == pytest.approx(5e-6)
         plant.t_dead = 1e-6
         plant.validate()
-        assert max(plant._dead) == 1e-6
+        assert plant._dead == (0.0, 0.0, 0.0)
+        assert getattr(plant, "_mode", (0, 0, 0)) == (0, 0, 0)
+        assert getattr(plant, "_float", (False,) * 3) == (False,) * 3
         step(plant, (1, 1, 0))
         assert plant._dead == (0.0, 0.0, 0.0)

@@ -73,16 +73,17 @@ def test_spectra_are_bars_at_the_bins(tmp_path, caught):
     assert "% of 1 V" in ax.get_ylabel()
 
 
-def test_the_rate_of_a_cumulative_signal_beside_the_current(tmp_path, caught):
+@pytest.mark.parametrize("f1, dt, periods", [(50.0, 25e-6, 2), (60.0, 12.5e-6, 3)])   # 2 periods of 60 Hz: not whole rows
+def test_the_rate_of_a_cumulative_signal_beside_the_current(tmp_path, caught, f1, dt, periods):
     """``rates.png``: a cumulative signal whose rate is a square wave against the current's
     sign (the dead time's lost volt-seconds), its rate drawn with the fundamental's peak
-    4/pi of the square wave's height; nothing when the signal does not change."""
-    f1, dt = 50.0, 25e-6
-    t = np.arange(0, 0.1 + dt / 2, dt)
+    4/pi of the square wave's height (over the figures' window); nothing when the signal
+    does not change."""
+    t = np.arange(0, periods / f1 + 0.02 + dt / 2, dt)
     ia = 10 * np.sin(2 * np.pi * f1 * t)
     height = 3.0
     lost = np.concatenate([[0.0], np.cumsum(height * np.sign(ia[1:]) * dt)])
-    spec = {"f1": f1, "periods": 2, "current": "p.ia", "rate_fundamentals": {"dead_an1_V": "p.dead_an"}}
+    spec = {"f1": f1, "periods": periods, "current": "p.ia", "rate_fundamentals": {"dead_an1_V": "p.dead_an"}}
     cols = ["time", "p.ia", "p.dead_an"]
     drawn = plots.draw(tmp_path, spec, cols, np.column_stack([t, ia, lost]), units={"p.dead_an": "V.s", "p.ia": "A"})
     assert "rates.png" in [p.name for p in drawn]

@@ -201,4 +201,12 @@ def test_criteria_from_a_file_of_their_own(tmp_path, native, capsys):
     assert f"{tmp_path / 'typo.toml'}: criteria.signals.\"plant.iz\"" in capsys.readouterr().err
     (tmp_path / "bare.toml").write_text("[figures]\nthd_h50_pct = { rel = 0.1 }\n")
     assert main(base + [str(tmp_path / "bare.toml")]) == 2
-    assert "unknown key; expected criteria" in capsys.readouterr().err
+    assert "bare.toml: figures: unknown key; expected criteria" in capsys.readouterr().err
+    (tmp_path / "other.toml").write_text(GATE)     # another map: its [criteria] serve
+    (tmp_path / "map.toml").write_text(MAP + '[criteria.figures]\ni1_A = { rel = 0.5 }\n')
+    assert main(base + [str(tmp_path / "other.toml")]) == 1
+    r = json.loads((out / "compare.json").read_text())
+    assert {v["criterion"] for v in r["criteria"]} == {"figure thd_h50_pct", "figure es_rms_A", "figure i1_A",
+                                                       "signal plant.ia max", "signal plant.ia rms"}
+    assert f"criteria from {tmp_path / 'other.toml'}; the map's own [criteria] not used" in r["notes"]
+    assert main(base + [" "]) == 2 and "--criteria: expected a criteria file" in capsys.readouterr().err
