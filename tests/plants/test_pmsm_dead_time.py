@@ -333,7 +333,7 @@ _SALIENT = ["random, dead time > step", "d-axis current, floating legs reach the
 def test_a_salient_machine_against_solve_ivp_in_the_stationary_frame(case):
     """``Ld = 10 mH``, ``Lq = 25 mH``: the plant's rotor-frame solve against the stationary
     frame with an angle-dependent inductance, over the gate sequences above. Measured:
-    3.6e-15 to 3.9e-11 A, at most 7.2e-12 rad/s."""
+    4.1e-13 to 3.9e-11 A, at most 7.4e-12 rad/s."""
     make, h, td, w0, locked, must = _CASES[case]
     seq = make()
     machine = _Salient(10e-3, 25e-3)
