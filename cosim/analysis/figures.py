@@ -11,6 +11,8 @@ The config's ``[metrics]`` table says which signals to use::
     voltage = "plant.van"            # -> thd_h50_v_pct, thd_full_v_pct
     turn_on_counters = ["plant.n_on_S1", ...]     # -> fsw_device_hz
     commutation_counters = ["plant.n_com_S1", ...]  # -> commutations_device_hz
+    gate_signals = ["ctrl.Sa", "ctrl.Sb", "ctrl.Sc"]  # -> fsw_gates_hz: from the recorded
+                                     #    leg states, for a plant without counters
 
 ``reference`` is whatever the recording holds: for our controllers the reference as the
 controller saw it, held over each sample. That staircase lags the sinusoid by half a
@@ -77,7 +79,7 @@ from cosim.engine.config import known_keys
 from cosim.engine.errors import ConfigError
 
 SIGNALS = ("current", "reference", "voltage")
-COUNTERS = ("turn_on_counters", "commutation_counters")
+COUNTERS = ("turn_on_counters", "commutation_counters", "gate_signals")
 #: What a run's ``metrics`` holds beside the figures (``cosim.experiment`` adds them): the
 #: run's facts, not figures of what it computed.
 RUN_FACTS = frozenset({"sim_s", "wall_s", "record_step_s"})
@@ -349,6 +351,13 @@ class _Figures:
                           ("commutation_counters", "commutations_device_hz")):
             if self.spec.get(key):
                 self._fsw(name, self.spec[key])
+        gates = self.spec.get("gate_signals")
+        if gates:   # the legs' states from the window's first row to the last
+            if self.no_window:
+                return self.put(["fsw_gates_hz"], lambda: self.x(gates[0]))
+            idx = [self.col[r] for r in gates]
+            self.put(["fsw_gates_hz"], m.leg_switching_frequency, self.data[self.w.start:, idx],
+                     float(self.t[-1] - self.t[self.w.start]))
 
     def multilevel(self):
         spec, dt, f1, H = self.spec, self.dt, self.f1, self.H

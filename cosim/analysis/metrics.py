@@ -138,6 +138,19 @@ With turn-on counters this is ``fsw_device_hz`` (``1/Ts`` for symmetric PWM at o
 pulse per ``Ts``); with counters of every state change it is
 ``commutations_device_hz`` (twice the former; paper 001 counts this way).
 
+The same from recorded two-level leg states (``leg_switching_frequency``), for a plant
+that has no counters: each change of a leg's state turns one of its two devices on, so
+over ``T`` seconds of ``n_leg`` legs with ``c_j`` changes each::
+
+    f = (1/(2 n_leg)) sum_j c_j / T
+
+When the record holds every state the legs took (a record step that divides the
+controller's sample time) it equals ``fsw_device_hz`` up to the changes at the interval's
+two ends: a row at a sample time holds the new command, which a plant's counters count
+from the next row on, so the two differ by at most one change per leg at each end, ``1/T``
+at most. A record step longer than the time between two changes misses some, and the
+figure is then low.
+
 Settling time (``settling_time``) after a step at ``t_step`` from ``initial`` to
 ``final``: the time, measured from ``t_step``, after which ``y`` stays inside the band
 ``|y - final| <= band |final - initial|`` until the end of the record. The crossing
@@ -177,6 +190,7 @@ __all__ = [
     "rms_error",
     "magnitude_phase_error",
     "switching_frequency",
+    "leg_switching_frequency",
     "settling_time",
     "overshoot",
 ]
@@ -796,6 +810,37 @@ def switching_frequency(counts_start, counts_end, duration) -> float:
         raise MetricError(
             f"event counters must not decrease, got device {i}: {a[i]} -> {b[i]}")
     return float(d.mean() / duration)
+
+
+def leg_switching_frequency(states, duration) -> float:
+    """Turn-ons per device per second of two-level legs from their recorded states.
+
+    Parameters
+    ----------
+    states : array_like, shape (N, n_leg)
+        The legs' states (0/1) at the record's rows over the interval, first row at its
+        start.
+    duration : float
+        The interval, s (> 0).
+
+    Returns
+    -------
+    float
+        Hz: the changes of all legs over ``2 n_leg duration`` (module docstring).
+
+    Raises
+    ------
+    MetricError
+        For fewer than 2 rows, NaN states or ``duration <= 0``.
+    """
+    x = np.asarray(states, dtype=float)
+    if x.ndim != 2 or x.shape[0] < 2 or x.shape[1] < 1:
+        raise MetricError(f"states must be (rows >= 2, legs >= 1), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise MetricError("states must be finite")
+    duration = _positive(duration, "duration")
+    changes = np.count_nonzero(np.diff(x, axis=0), axis=0)
+    return float(changes.sum() / (2 * x.shape[1] * duration))
 
 
 # --- step response ------------------------------------------------------------------

@@ -390,3 +390,17 @@ def test_window_then_thd_excludes_the_start_up_transient():
     assert thd(x[w], DT, F1) == pytest.approx(expected, rel=1e-12)
     # the first periods hold the transient, whose leakage raises the THD
     assert thd(x[:N], DT, F1) > expected + 0.1
+
+
+def test_leg_switching_frequency_counts_changes_over_two_devices_per_leg():
+    """Two legs over 0.01 s: 4 and 2 changes -> 6 turn-ons of 4 devices -> 150 Hz."""
+    from cosim.analysis.metrics import MetricError, leg_switching_frequency
+
+    a = [0, 1, 0, 1, 1, 0]
+    b = [1, 1, 0, 0, 1, 1]
+    assert leg_switching_frequency(np.column_stack([a, b]), 0.01) == pytest.approx(6 / (2 * 2 * 0.01))
+    assert leg_switching_frequency(np.zeros((5, 3)), 1.0) == 0.0
+    with pytest.raises(MetricError):
+        leg_switching_frequency(np.zeros((1, 3)), 1.0)
+    with pytest.raises(MetricError):
+        leg_switching_frequency([[0, np.nan], [1, 1]], 1.0)

@@ -28,6 +28,9 @@ def test_classical_es_within_25_pct_of_table_ii(tmp_path, ts):
     assert m["es_rms_A"] == pytest.approx(PAPER_ES[ts], rel=0.25)  # our tolerance: 25 %
     # the THD definitions nest: the full band holds the 2..50 band
     assert m["thd_full_pct"] >= m["thd_h50_pct"] > 0
+    # the switching frequency from the recorded commands is the counters' up to one change
+    # per leg at each end of the 0.1 s window (cosim.analysis.metrics): 1/T = 10 Hz
+    assert m["fsw_gates_hz"] > 0 and abs(m["fsw_gates_hz"] - m["fsw_device_hz"]) <= 1 / 0.1 + 1e-9
 
 
 def test_classical_thd_grows_with_ts(tmp_path):
