@@ -170,6 +170,14 @@ class CoreSlave(_Slave):
         names = [f"n_{key}_S{j + 1}" for key in ("on", "com") for j in range(n)]
         self.group(names, lambda: (*core.n_on[:n], *core.n_com[:n]))
 
+    def dead_time_outputs(self, core):
+        """Real outputs ``dead_an, dead_bn, dead_cn`` (V s) of a two-level plant with dead
+        time, from the core's attributes of those names."""
+        for x in "abc":
+            self.output(f"dead_{x}n", "V.s", f"phase {x}: integral since the start of what the dead time "
+                        "took from the ideal-switch voltage of the commanded gates (0 without dead time)",
+                        partial(getattr, core, f"dead_{x}n"))
+
     def group(self, names, values):
         """Outputs read together: ``values()`` returns theirs in the order of ``names``; a
         get of several of them calls it once (their own getters stay for single reads)."""

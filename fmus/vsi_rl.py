@@ -31,10 +31,7 @@ class VsiRlPlant(CoreSlave):
         for x in "abc":
             self.output(f"v{x}n", "V", f"phase {x} voltage to the load neutral, over the last step",
                         partial(getattr, c, f"v{x}n"))
-        for x in "abc":
-            self.output(f"dead_{x}n", "V.s", f"phase {x}: integral since the start of what the dead time "
-                        "took from the ideal-switch voltage of the commanded gates (0 without dead time)",
-                        partial(getattr, c, f"dead_{x}n"))
+        self.dead_time_outputs(c)
         self.switch_counters(c)
 
     def step(self, t, h):

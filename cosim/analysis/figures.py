@@ -247,6 +247,11 @@ def whole_run_signals(spec: dict) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def _counted(rows, duration):
+    """Turn-ons per device per second from event counters: their first and last row."""
+    return m.switching_frequency(rows[0], rows[-1], duration)
+
+
 class _Figures:
     """One computation of :func:`compute`: the window over the rows at hand, the whole
     run's columns, the figures and the reasons of those left out, each kind in a part."""
@@ -338,26 +343,19 @@ class _Figures:
             self.put(["thd_h50_v_pct"], lambda: m.thd(v(), self.dt, self.f1, self.H))
             self.put(["thd_full_v_pct"], lambda: m.thd_full(v(), self.dt, self.f1))
 
-    def _fsw(self, name, counters):
-        # counters at the window's first row and at the last row, over the time between
+    def _fsw(self, name, refs, rate):
+        # rate(rows of refs from the window's first row to the last, the time between)
         if self.no_window:
-            return self.put([name], lambda: self.x(counters[0]))
-        idx = [self.col[r] for r in counters]
-        duration = float(self.t[-1] - self.t[self.w.start])
-        self.put([name], m.switching_frequency, self.data[self.w.start, idx], self.data[-1, idx], duration)
+            return self.put([name], lambda: self.x(refs[0]))
+        idx = [self.col[r] for r in refs]
+        self.put([name], rate, self.data[self.w.start:, idx], float(self.t[-1] - self.t[self.w.start]))
 
     def switching(self):
-        for key, name in (("turn_on_counters", "fsw_device_hz"),
-                          ("commutation_counters", "commutations_device_hz")):
+        for key, name, rate in (("turn_on_counters", "fsw_device_hz", _counted),
+                                ("commutation_counters", "commutations_device_hz", _counted),
+                                ("gate_signals", "fsw_gates_hz", m.leg_switching_frequency)):
             if self.spec.get(key):
-                self._fsw(name, self.spec[key])
-        gates = self.spec.get("gate_signals")
-        if gates:   # the legs' states from the window's first row to the last
-            if self.no_window:
-                return self.put(["fsw_gates_hz"], lambda: self.x(gates[0]))
-            idx = [self.col[r] for r in gates]
-            self.put(["fsw_gates_hz"], m.leg_switching_frequency, self.data[self.w.start:, idx],
-                     float(self.t[-1] - self.t[self.w.start]))
+                self._fsw(name, self.spec[key], rate)
 
     def multilevel(self):
         spec, dt, f1, H = self.spec, self.dt, self.f1, self.H
@@ -416,7 +414,7 @@ class _Figures:
                 self.put([key], lambda g=get, s=sig, r=ref, k=(factor[0] if factor else 1.0):
                          m.rms_error(g(s), k * (g(r) if isinstance(r, str) else r)))
         for key, counters in spec.get("fsw", {}).items():  # turn-ons per device per second, a group
-            self._fsw(key, counters)
+            self._fsw(key, counters, _counted)
 
     def step(self):
         step = self.spec.get("step")

@@ -39,7 +39,7 @@ import numpy as np
 
 from cosim.analysis.figures import RUN_FACTS
 from cosim.engine import units
-from cosim.engine.config import known_keys
+from cosim.engine.config import known_keys, near_names
 from cosim.engine.errors import ConfigError
 
 DEFAULT_REL = 0.05
@@ -195,8 +195,6 @@ def _quoted(name) -> str:
 
 
 def _near(name: str, names) -> str:
-    from cosim.engine.config import near_names
-
     near = near_names(name, list(names))
     return f" (similar: {', '.join(near)})" if near else ""
 
